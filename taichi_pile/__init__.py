@@ -1,0 +1,47 @@
+"""taichi-pile: 2D granular deposition with the stick-slip contact model, in Taichi.
+
+The public API (see README.md):
+
+    import taichi_pile as tp
+    cfg = tp.Config()                 # the paper's polydisperse run
+    sim = tp.Simulation(cfg); sim.add_disc(...); sim.advance(1000); snap = sim.snapshot()
+    run = tp.deposit(cfg, out="runs/paper"); run = tp.load_run("runs/paper")
+    tp.render(snap); tp.write_movie(run, "movies/paper.mp4")
+
+Names are imported lazily, so `import taichi_pile` neither imports nor initialises Taichi.
+"""
+
+from importlib import import_module
+
+from .config import Config, ConfigError, StabilityWarning
+from .snapshots import Contacts, Run, RunError, Snapshot, load_run
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "init": ("runtime", "init"),
+    "Simulation": ("simulation", "Simulation"),
+    "SimulationError": ("simulation", "SimulationError"),
+    "StabilityError": ("simulation", "StabilityError"),
+    "CapacityError": ("simulation", "CapacityError"),
+    "deposit": ("deposition", "deposit"),
+    "render": ("render", "render"),
+    "write_movie": ("movie", "write_movie"),
+    "analysis": ("analysis", None),
+    "plots": ("plots", None),
+}
+
+__all__ = [
+    "Config", "ConfigError", "StabilityWarning", "Contacts", "Run", "RunError", "Snapshot",
+    "load_run", *_LAZY,
+]
+
+
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'taichi_pile' has no attribute {name!r}")
+    module_name, attr = _LAZY[name]
+    module = import_module(f".{module_name}", __name__)
+    value = module if attr is None else getattr(module, attr)
+    globals()[name] = value
+    return value

@@ -1,0 +1,615 @@
+"""Configuration: frozen dataclasses, TOML load/save, validation and derived values.
+
+This module imports no Taichi. Every value a user can set lives here, with the paper's run as
+the default (MODEL.md section 7). Validation happens when a Config is built, so a Config that
+exists is a Config that can run; the one error raised names the dotted key and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import warnings
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration value is not allowed. The message names the dotted key."""
+
+
+class StabilityWarning(UserWarning):
+    """The time step may become unstable for some contact arrangements (MODEL.md section 6)."""
+
+
+# Gear corrector coefficients (MODEL.md section 5), by the kind of force.
+GEAR_COEFFICIENTS = {
+    "velocity": (19.0 / 90.0, 0.75, 1.0, 0.5, 1.0 / 12.0),  # Poschel & Schwager
+    "position": (19.0 / 120.0, 0.75, 1.0, 0.5, 1.0 / 12.0),  # Allen & Tildesley
+}
+# Per-disc stability index C (MODEL.md section 6): refuse above, warn above.
+C_REFUSE = 0.30
+C_WARN = 0.15
+MIN_STEPS_PER_COLLISION = 20
+COLOUR_MODES = ("order", "speed", "displacement", "contact_mode", "size", "fixed")
+
+
+def _fail(key: str, message: str) -> None:
+    raise ConfigError(f"{key}: {message}")
+
+
+def _positive(key: str, value: Any) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not value > 0:
+        _fail(key, f"must be a positive number, got {value!r}")
+
+
+def _non_negative(key: str, value: Any) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not value >= 0:
+        _fail(key, f"must be a number >= 0, got {value!r}")
+
+
+def _vector2(key: str, value: Any) -> tuple[float, float]:
+    try:
+        x, y = value
+        return (float(x), float(y))
+    except (TypeError, ValueError):
+        _fail(key, f"must be a pair of numbers (x, y), got {value!r}")
+
+
+def _one_of(key: str, value: Any, allowed: tuple) -> None:
+    if value not in allowed:
+        _fail(key, f"must be one of {', '.join(map(repr, allowed))}; got {value!r}")
+
+
+# --------------------------------------------------------------------------------------------
+# Materials
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Material:
+    """Contact law parameters (MODEL.md sections 3 and 4).
+
+    k_n, k_t: normal and tangential stiffness (N/m). restitution: the rebound ratio a user
+    measures in a binary impact, in (0, 1]; the damping gamma_n is derived from it per pair.
+    mu_s, mu_d: static and dynamic friction coefficients (mu_d <= mu_s). eps: stick velocity of
+    the epsilon-criterion (m/s). gamma_t: tangential damping (N s/m), or "paper" for
+    2 sqrt(m k_t) with m the smaller mass of the pair. clip_normal: no attractive normal force.
+    """
+
+    k_n: float = 1e5
+    k_t: float = 1e5
+    restitution: float = 0.5
+    mu_s: float = 0.5
+    mu_d: float = 0.4
+    eps: float = 1e-2
+    gamma_t: float | str = "paper"
+    clip_normal: bool = True
+
+    def validate(self, prefix: str = "material") -> None:
+        _positive(f"{prefix}.k_n", self.k_n)
+        _positive(f"{prefix}.k_t", self.k_t)
+        e = self.restitution
+        if not isinstance(e, (int, float)) or isinstance(e, bool) or not 0 < e <= 1:
+            _fail(f"{prefix}.restitution", f"must lie in (0, 1], got {e!r}")
+        _non_negative(f"{prefix}.mu_s", self.mu_s)
+        _non_negative(f"{prefix}.mu_d", self.mu_d)
+        if self.mu_d > self.mu_s:
+            _fail(f"{prefix}.mu_d", f"must not exceed mu_s ({self.mu_s}), got {self.mu_d}")
+        _positive(f"{prefix}.eps", self.eps)
+        if self.gamma_t != "paper":
+            _non_negative(f"{prefix}.gamma_t", self.gamma_t)
+        if not isinstance(self.clip_normal, bool):
+            _fail(f"{prefix}.clip_normal", f"must be true or false, got {self.clip_normal!r}")
+        if self.clip_normal and e < CLIPPED_MIN_RESTITUTION:
+            _fail(
+                f"{prefix}.restitution",
+                f"with clip_normal = true the smallest reachable restitution is "
+                f"{CLIPPED_MIN_RESTITUTION:.4f} (critical damping); got {e}",
+            )
+
+    @property
+    def zeta(self) -> float:
+        """Normal damping ratio whose measured rebound ratio is `restitution`."""
+        return damping_ratio(self.restitution, self.clip_normal)
+
+    def gamma_t_for(self, m_small: float) -> float:
+        """Tangential damping of a pair whose smaller mass is m_small."""
+        if self.gamma_t == "paper":
+            return 2.0 * math.sqrt(m_small * self.k_t)
+        return float(self.gamma_t)
+
+    def gamma_n_for(self, m_eff: float) -> float:
+        return 2.0 * self.zeta * math.sqrt(m_eff * self.k_n)
+
+
+@dataclass(frozen=True)
+class FloorMaterial:
+    """The medium's own material: any field left unset (None) follows cfg.material."""
+
+    k_n: float | None = None
+    k_t: float | None = None
+    restitution: float | None = None
+    mu_s: float | None = None
+    mu_d: float | None = None
+    eps: float | None = None
+    gamma_t: float | str | None = None
+    clip_normal: bool | None = None
+
+    def resolve(self, material: Material) -> Material:
+        overrides = {f.name: getattr(self, f.name) for f in fields(self)}
+        return dataclasses.replace(material, **{k: v for k, v in overrides.items() if v is not None})
+
+
+# --------------------------------------------------------------------------------------------
+# Restitution -> damping ratio (MODEL.md section 3)
+# --------------------------------------------------------------------------------------------
+
+
+def rebound_unclipped(zeta: float) -> float:
+    """Rebound ratio of a linear damped oscillator that separates at delta_n = 0."""
+    if zeta <= 0:
+        return 1.0
+    return math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta * zeta))
+
+
+def rebound_clipped(zeta: float) -> float:
+    """Rebound ratio when the contact ends as soon as k delta + gamma v reaches zero.
+
+    Exact solution of m x'' + c x' + k x = 0, x(0) = 0, x'(0) = v0 (underdamped): with
+    theta = omega_d t, the force vanishes where tan(theta) = -2 zeta s / (1 - 2 zeta^2),
+    s = sqrt(1 - zeta^2); the velocity there is
+    x'/v0 = exp(-zeta theta / s) (cos theta - zeta / s sin theta).
+    """
+    if zeta <= 0:
+        return 1.0
+    s = math.sqrt(1.0 - zeta * zeta)
+    theta = math.atan2(2.0 * zeta * s, -(1.0 - 2.0 * zeta * zeta))  # in (0, pi)
+    return -math.exp(-zeta * theta / s) * (math.cos(theta) - zeta / s * math.sin(theta))
+
+
+CLIPPED_MIN_RESTITUTION = rebound_clipped(1.0 - 1e-12)  # e^-2 = 0.1353 at critical damping
+
+
+def damping_ratio(restitution: float, clipped: bool) -> float:
+    """The damping ratio zeta for which the measured rebound ratio equals `restitution`."""
+    e = float(restitution)
+    if e >= 1.0:
+        return 0.0
+    if not clipped:
+        le = math.log(e)
+        return -le / math.sqrt(math.pi**2 + le * le)
+    lo, hi = 0.0, 1.0 - 1e-12  # rebound_clipped falls monotonically on [0, 1)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if rebound_clipped(mid) > e:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+# --------------------------------------------------------------------------------------------
+# Deposition, output, numerics
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Diameters:
+    """Disc diameters (m).
+
+    distribution = "uniform": uniform in [min, max] (the paper: 0.015-0.05 m);
+    "mono": every disc has `value`; "list": `values` in drop order (at least n_discs of them);
+    "choice": each disc draws one of `values` at random.
+    """
+
+    distribution: str = "uniform"
+    min: float = 0.015
+    max: float = 0.05
+    value: float = 0.03
+    values: tuple[float, ...] = ()
+
+    def validate(self, n_discs: int, prefix: str = "deposition.diameters") -> None:
+        _one_of(f"{prefix}.distribution", self.distribution, ("uniform", "mono", "list", "choice"))
+        if self.distribution == "uniform":
+            _positive(f"{prefix}.min", self.min)
+            _positive(f"{prefix}.max", self.max)
+            if self.min > self.max:
+                _fail(f"{prefix}.min", f"must not exceed max ({self.max}), got {self.min}")
+        elif self.distribution == "mono":
+            _positive(f"{prefix}.value", self.value)
+        else:
+            if len(self.values) == 0:
+                _fail(f"{prefix}.values", f"needs at least one diameter for '{self.distribution}'")
+            for k, d in enumerate(self.values):
+                _positive(f"{prefix}.values[{k}]", d)
+            if self.distribution == "list" and len(self.values) < n_discs:
+                _fail(
+                    f"{prefix}.values",
+                    f"'list' gives diameters in drop order and needs n_discs = {n_discs} "
+                    f"of them, got {len(self.values)} (use 'choice' to draw from a short list)",
+                )
+
+    @property
+    def smallest(self) -> float:
+        return {"uniform": self.min, "mono": self.value}.get(self.distribution, min(self.values or (0,)))
+
+    @property
+    def largest(self) -> float:
+        return {"uniform": self.max, "mono": self.value}.get(self.distribution, max(self.values or (0,)))
+
+    def sample(self, n: int, rng) -> list[float]:
+        if self.distribution == "uniform":
+            return list(rng.uniform(self.min, self.max, size=n))
+        if self.distribution == "mono":
+            return [float(self.value)] * n
+        if self.distribution == "list":
+            return [float(d) for d in self.values[:n]]
+        return list(rng.choice(self.values, size=n))
+
+
+@dataclass(frozen=True)
+class Deposition:
+    """The paper's experiment (MODEL.md section 7).
+
+    Discs are released one by one at drop_point (x0, h0) at rest with a uniform random
+    horizontal offset in [-jitter, jitter]. release = "interval": every `interval` seconds;
+    "settled": as soon as the mean kinetic energy per disc is below `settle_energy` (J), but
+    never later than `max_wait` s after the previous release. After the last release the run
+    goes on until the pile has settled, at most `final_settle_max` seconds.
+    Each disc has `mass` (kg), or, if `density` (kg/m^2) is set, m = density pi R^2.
+    """
+
+    n_discs: int = 600
+    drop_point: tuple[float, float] = (0.0, 3.0)
+    jitter: float = 1e-4
+    diameters: Diameters = field(default_factory=Diameters)
+    mass: float = 0.05
+    density: float | None = None
+    release: str = "interval"
+    interval: float = 0.1
+    settle_energy: float = 1e-6
+    settle_check: float = 0.01
+    max_wait: float = 2.0
+    final_settle_max: float = 10.0
+
+    def validate(self, prefix: str = "deposition") -> None:
+        if not isinstance(self.n_discs, int) or isinstance(self.n_discs, bool) or self.n_discs < 1:
+            _fail(f"{prefix}.n_discs", f"must be an integer >= 1, got {self.n_discs!r}")
+        _vector2(f"{prefix}.drop_point", self.drop_point)
+        _non_negative(f"{prefix}.jitter", self.jitter)
+        self.diameters.validate(self.n_discs)
+        if self.density is None:
+            _positive(f"{prefix}.mass", self.mass)
+        else:
+            _positive(f"{prefix}.density", self.density)
+        _one_of(f"{prefix}.release", self.release, ("interval", "settled"))
+        _positive(f"{prefix}.interval", self.interval)
+        _positive(f"{prefix}.settle_energy", self.settle_energy)
+        _positive(f"{prefix}.settle_check", self.settle_check)
+        _positive(f"{prefix}.max_wait", self.max_wait)
+        _non_negative(f"{prefix}.final_settle_max", self.final_settle_max)
+        if self.drop_point[1] <= self.diameters.largest / 2:
+            _fail(f"{prefix}.drop_point", f"h0 = {self.drop_point[1]} must be above the largest radius")
+
+    def mass_of(self, radius: float) -> float:
+        if self.density is None:
+            return float(self.mass)
+        return float(self.density) * math.pi * radius * radius
+
+
+@dataclass(frozen=True)
+class Output:
+    """What a deposition run writes: snapshots every `snapshot_every` s of simulated time,
+    and (from the CLI) a movie in `movie_dir` at `fps`, coloured by `colour_by`."""
+
+    snapshot_every: float = 0.05
+    movie: bool = True
+    movie_dir: str = "movies"
+    fps: int = 30
+    colour_by: str = "order"
+    force_network: bool = False
+
+    def validate(self, prefix: str = "output") -> None:
+        _positive(f"{prefix}.snapshot_every", self.snapshot_every)
+        if not isinstance(self.fps, int) or isinstance(self.fps, bool) or self.fps < 1:
+            _fail(f"{prefix}.fps", f"must be an integer >= 1, got {self.fps!r}")
+        _one_of(f"{prefix}.colour_by", self.colour_by, COLOUR_MODES)
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Capacities and kernel strategy.
+
+    skin: Verlet skin (m) added to the contact distance for the neighbour list; the list is
+    rebuilt when a disc has moved skin/2. max_neighbours / max_contacts: per-disc capacity of
+    the neighbour list and of the contact-history table (a full one raises, never drops).
+    kernel_mode: "serial" runs many steps in one kernel launch (deterministic, best for small
+    systems on the CPU); "parallel" launches one parallel kernel per phase per step; "auto"
+    picks serial below `parallel_above` discs on the CPU and parallel otherwise.
+    """
+
+    skin: float = 0.004
+    max_neighbours: int = 48
+    max_contacts: int = 16
+    kernel_mode: str = "auto"
+    parallel_above: int = 4000
+
+    def validate(self, prefix: str = "numerics") -> None:
+        _positive(f"{prefix}.skin", self.skin)
+        for name in ("max_neighbours", "max_contacts", "parallel_above"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                _fail(f"{prefix}.{name}", f"must be an integer >= 1, got {v!r}")
+        _one_of(f"{prefix}.kernel_mode", self.kernel_mode, ("auto", "serial", "parallel"))
+
+
+# --------------------------------------------------------------------------------------------
+# The whole configuration
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Config:
+    """A complete, validated configuration; the defaults are the paper's polydisperse run."""
+
+    material: Material = field(default_factory=Material)
+    floor: FloorMaterial = field(default_factory=FloorMaterial)
+    gravity: tuple[float, float] = (0.0, -9.81)
+    dt: float = 1e-5
+    rotation: bool = False
+    integrator: str = "gear5"
+    gear_corrector: str = "velocity"
+    seed: int = 0
+    arch: str = "cpu"
+    deposition: Deposition = field(default_factory=Deposition)
+    output: Output = field(default_factory=Output)
+    numerics: Numerics = field(default_factory=Numerics)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "gravity", _vector2("gravity", self.gravity))
+        self.material.validate("material")
+        self.floor_material.validate("floor")
+        _positive("dt", self.dt)
+        if not isinstance(self.rotation, bool):
+            _fail("rotation", f"must be true or false, got {self.rotation!r}")
+        _one_of("integrator", self.integrator, ("gear5",))
+        _one_of("gear_corrector", self.gear_corrector, tuple(GEAR_COEFFICIENTS))
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
+            _fail("seed", f"must be an integer, got {self.seed!r}")
+        _one_of("arch", self.arch, ("cpu", "cuda", "gpu", "vulkan", "metal"))
+        self.deposition.validate()
+        self.output.validate()
+        self.numerics.validate()
+        check_time_step(self)
+
+    # ---- derived values ----------------------------------------------------------------
+    @property
+    def floor_material(self) -> Material:
+        return self.floor.resolve(self.material)
+
+    @property
+    def gear_coefficients(self) -> tuple[float, ...]:
+        return GEAR_COEFFICIENTS[self.gear_corrector]
+
+    # ---- updates -------------------------------------------------------------------------
+    def replace(self, **changes: Any) -> "Config":
+        """A new Config with some values changed; sections take a dict of partial updates,
+        e.g. cfg.replace(material={"mu_s": 0.8}, rotation=True). Validated."""
+        data = self.to_dict()
+        for key, value in changes.items():
+            if key not in data:
+                _fail(key, f"unknown key; allowed: {', '.join(data)}")
+            if isinstance(data[key], dict) and isinstance(value, dict):
+                _merge(data[key], value, key)
+            elif dataclasses.is_dataclass(value):
+                data[key] = _to_dict(value)
+            else:
+                data[key] = value
+        return Config.from_dict(data)
+
+    def with_values(self, dotted: dict[str, Any]) -> "Config":
+        """A new Config from dotted keys, e.g. {"material.mu_s": 0.8} (the CLI's --set)."""
+        data = self.to_dict()
+        for key, value in dotted.items():
+            node, parts = data, key.split(".")
+            for depth, part in enumerate(parts[:-1]):
+                if not isinstance(node.get(part), dict):
+                    _fail(".".join(parts[: depth + 1]), "unknown section")
+                node = node[part]
+            if parts[-1] not in node:
+                _fail(key, f"unknown key; allowed here: {', '.join(node)}")
+            node[parts[-1]] = value
+        return Config.from_dict(data)
+
+    # ---- dict / TOML ---------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return _to_dict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Config":
+        return _from_dict(cls, data, "")
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Config":
+        path = Path(path)
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except FileNotFoundError:
+            raise ConfigError(f"{path}: no such configuration file") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+        try:
+            return cls.from_dict(data)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+
+    def to_toml(self, path: str | Path | None = None) -> str:
+        text = _dump_toml(self.to_dict())
+        if path is not None:
+            from .snapshots import write_text_atomic
+
+            write_text_atomic(Path(path), text)
+        return text
+
+
+# --------------------------------------------------------------------------------------------
+# Stability of the time step (MODEL.md section 6)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TimeStepReport:
+    collision_time: float  # shortest elastic collision time (s), disc-disc or disc-floor
+    steps_per_collision: float
+    c_single: float  # the largest stability index of one static contact
+    c_worst: float  # the largest disc surrounded by the smallest, all contacts static
+    worst_contacts: int
+    dt_max: float  # the largest dt passing both single-contact checks
+
+
+def _contact_c(mat: Material, m_i: float, m_j: float | None, rotation: bool, dt: float) -> float:
+    """Stability index dt (gamma_t + gamma_n) / m_i of one static contact (j None: floor)."""
+    m_small = m_i if m_j is None else min(m_i, m_j)
+    m_eff = m_i if m_j is None else m_i * m_j / (m_i + m_j)
+    g_t = mat.gamma_t_for(m_small)
+    c = dt * (g_t + mat.gamma_n_for(m_eff)) / m_i
+    if rotation:
+        c += dt * 2.0 * g_t / m_i  # gamma_t R^2 / I with I = m R^2 / 2
+    return c
+
+
+def time_step_report(cfg: Config) -> TimeStepReport:
+    dep, dt = cfg.deposition, cfg.dt
+    r_small, r_big = dep.diameters.smallest / 2, dep.diameters.largest / 2
+    m_small, m_big = dep.mass_of(r_small), dep.mass_of(r_big)
+    mat, flo = cfg.material, cfg.floor_material
+    t_disc = math.pi * math.sqrt(m_small / 2 / mat.k_n)
+    t_floor = math.pi * math.sqrt(m_small / flo.k_n)
+    t_c = min(t_disc, t_floor)
+    c_single = max(
+        _contact_c(mat, m_small, m_small, cfg.rotation, dt),
+        _contact_c(mat, m_big, m_small, cfg.rotation, dt),
+        _contact_c(flo, m_small, None, cfg.rotation, dt),
+        _contact_c(flo, m_big, None, cfg.rotation, dt),
+    )
+    n_around = max(1, int(math.pi / math.asin(r_small / (r_big + r_small)) + 1e-9))
+    c_worst = n_around * _contact_c(mat, m_big, m_small, cfg.rotation, dt)
+    dt_max = min(t_c / MIN_STEPS_PER_COLLISION, dt * C_REFUSE / c_single if c_single > 0 else math.inf)
+    return TimeStepReport(t_c, t_c / dt, c_single, c_worst, n_around, dt_max)
+
+
+def check_time_step(cfg: Config) -> TimeStepReport:
+    """Refuse a dt that is unstable or unresolved for one contact; warn on the worst case."""
+    rep = time_step_report(cfg)
+    if rep.steps_per_collision < MIN_STEPS_PER_COLLISION or rep.c_single > C_REFUSE:
+        why = (
+            f"only {rep.steps_per_collision:.1f} steps per collision (at least {MIN_STEPS_PER_COLLISION})"
+            if rep.steps_per_collision < MIN_STEPS_PER_COLLISION
+            else f"one static contact has stability index C = {rep.c_single:.3f} (at most {C_REFUSE})"
+        )
+        _fail(
+            "dt",
+            f"dt = {cfg.dt:g} s is refused: {why}; the shortest collision time is "
+            f"{rep.collision_time:.4e} s and the largest dt allowed is {rep.dt_max:.3e} s",
+        )
+    if rep.c_worst > C_REFUSE:
+        warnings.warn(
+            f"dt = {cfg.dt:g} s: the largest disc surrounded by {rep.worst_contacts} of the "
+            f"smallest, all contacts static, would have stability index C = {rep.c_worst:.2f} "
+            f"(> {C_REFUSE}); the run stops if a disc really gets there. Lower dt, gamma_t, "
+            f"or turn rotation off to be safe.",
+            StabilityWarning,
+            stacklevel=3,
+        )
+    return rep
+
+
+# --------------------------------------------------------------------------------------------
+# dict <-> dataclass, TOML writing
+# --------------------------------------------------------------------------------------------
+
+
+def _to_dict(obj: Any) -> dict[str, Any]:
+    out = {}
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            out[f.name] = _to_dict(v)
+        elif isinstance(v, tuple):
+            out[f.name] = list(v)
+        else:
+            out[f.name] = v
+    return out
+
+
+def _merge(target: dict, updates: dict, prefix: str) -> None:
+    for key, value in updates.items():
+        if key not in target:
+            _fail(f"{prefix}.{key}", f"unknown key; allowed: {', '.join(target)}")
+        if isinstance(target[key], dict) and isinstance(value, dict):
+            _merge(target[key], value, f"{prefix}.{key}")
+        else:
+            target[key] = value
+
+
+def _from_dict(cls, data: Any, prefix: str):
+    if dataclasses.is_dataclass(data):
+        data = _to_dict(data)
+    if not isinstance(data, dict):
+        _fail(prefix or "config", f"must be a table of keys, got {data!r}")
+    known = {f.name: f for f in fields(cls)}
+    for key in data:
+        if key not in known:
+            _fail(f"{prefix}{key}", f"unknown key; allowed: {', '.join(known)}")
+    kwargs = {}
+    for key, value in data.items():
+        default = known[key].default_factory() if known[key].default_factory is not dataclasses.MISSING else known[key].default
+        if dataclasses.is_dataclass(default):
+            kwargs[key] = _from_dict(type(default), value, f"{prefix}{key}.")
+        elif isinstance(default, tuple):
+            if not isinstance(value, (list, tuple)):
+                _fail(f"{prefix}{key}", f"must be a list, got {value!r}")
+            kwargs[key] = tuple(value)
+        elif isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+            kwargs[key] = float(value)
+        else:
+            kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        if prefix and not str(exc).startswith(prefix):
+            raise ConfigError(f"{prefix}{exc}") from None
+        raise
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def _dump_toml(data: dict[str, Any], prefix: str = "") -> str:
+    lines = []
+    tables = []
+    for key, value in data.items():
+        if value is None:
+            continue  # unset (e.g. a floor value that follows the discs' material)
+        if isinstance(value, dict):
+            tables.append((key, value))
+        else:
+            lines.append(f"{key} = {_toml_value(value)}")
+    text = "\n".join(lines) + ("\n" if lines else "")
+    for key, value in tables:
+        name = f"{prefix}{key}"
+        text += f"\n[{name}]\n" + _dump_toml(value, f"{name}.")
+    return text

@@ -1,0 +1,71 @@
+"""The one place that initialises Taichi. Never called at import time."""
+
+from __future__ import annotations
+
+import logging
+import os
+
+_state: dict = {"initialised": False, "arch": None, "precision": None}
+log = logging.getLogger("taichi_pile")
+
+_ARCHES = ("cpu", "cuda", "gpu", "vulkan", "metal")
+
+
+def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
+         offline_cache_dir: str | None = None, debug: bool = False) -> str:
+    """Initialise Taichi once for this process and return the arch really used.
+
+    arch: "cpu", "cuda", "gpu" (any GPU, falls back to the CPU), "vulkan", "metal".
+    precision: "f64" (the default, needed on the CPU: f32 cannot hold a 1e-9 m step at 1 m)
+    or "f32". threads: CPU threads (default: all cores). Calling it again with the same
+    arguments does nothing; with different ones it raises, since re-initialising Taichi
+    invalidates every field of every Simulation.
+    """
+    if arch not in _ARCHES:
+        raise ValueError(f"arch: must be one of {', '.join(_ARCHES)}; got {arch!r}")
+    if precision not in ("f64", "f32"):
+        raise ValueError(f"precision: must be 'f64' or 'f32'; got {precision!r}")
+    if _state["initialised"]:
+        if (arch, precision) != (_state["requested"], _state["precision"]):
+            raise RuntimeError(
+                f"Taichi is already initialised with arch={_state['requested']}, "
+                f"precision={_state['precision']}; one process runs one runtime"
+            )
+        return _state["arch"]
+    import taichi as ti
+
+    kwargs = dict(
+        arch=getattr(ti, arch),
+        default_fp=ti.f64 if precision == "f64" else ti.f32,
+        default_ip=ti.i32,
+        debug=debug,
+        log_level=ti.WARN,
+    )
+    if threads is not None:
+        kwargs["cpu_max_num_threads"] = int(threads)
+    cache = offline_cache_dir or os.environ.get("TAICHI_PILE_CACHE")
+    if cache:
+        kwargs["offline_cache"] = True
+        kwargs["offline_cache_file_path"] = cache
+    ti.init(**kwargs)
+    used = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
+    used = "cpu" if used in ("x64", "arm64") else used
+    if arch in ("cuda", "gpu", "vulkan", "metal") and used == "cpu":
+        log.warning("arch=%s was requested but Taichi runs on the CPU", arch)
+    _state.update(initialised=True, arch=used, requested=arch, precision=precision)
+    return used
+
+
+def ensure_init(arch: str = "cpu") -> str:
+    """Initialise with defaults unless the user already called init()."""
+    if _state["initialised"]:
+        return _state["arch"]
+    return init(arch=arch)
+
+
+def current_arch() -> str | None:
+    return _state["arch"]
+
+
+def precision() -> str | None:
+    return _state["precision"]
