@@ -1,0 +1,79 @@
+"""The sparse contact-history table (MODEL.md section 4).
+
+One record per live contact, owned by the disc with the smaller index (the floor's contacts
+by their disc) and keyed by the partner's stable index (-1 for the floor). Each disc has
+`max_contacts` slots, so memory is O(N) and independent of the neighbour structure: rebuilding
+the grid never touches a record. The table is double-buffered: at each force evaluation a disc
+reads its records from buffer `parity` and writes the contacts that are still closed into
+buffer 1 - parity; a contact that opened is simply not written again, which deletes it.
+A disc that would need more slots sets the overflow error (never a silent drop).
+"""
+
+
+import numpy as np
+import taichi as ti
+
+STATIC = 0
+DYNAMIC = 1
+
+
+@ti.data_oriented
+class ContactTable:
+    def __init__(self, capacity: int, max_contacts: int):
+        self.capacity = int(capacity)
+        self.max_contacts = int(max_contacts)
+        shape = (2, self.capacity, self.max_contacts)
+        self.partner = ti.field(ti.i32)
+        self.mode = ti.field(ti.i8)
+        self.delta_t = ti.field(ti.f64)
+        self.vt_prev = ti.field(ti.f64)
+        # what the force evaluation found, kept for snapshots
+        self.normal_force = ti.field(ti.f64)
+        self.tangential_force = ti.field(ti.f64)
+        self.overlap = ti.field(ti.f64)
+        for f in (self.partner, self.mode, self.delta_t, self.vt_prev, self.normal_force,
+                  self.tangential_force, self.overlap):
+            ti.root.dense(ti.ijk, shape).place(f)
+        self.count = ti.field(ti.i32, shape=(2, self.capacity))
+        self.parity = ti.field(ti.i32, shape=())  # the buffer holding the current records
+
+    @ti.func
+    def find(self, buf, i, j):
+        """Slot of i's record with partner j in buffer buf, or -1."""
+        slot = -1
+        for q in range(self.count[buf, i]):
+            if self.partner[buf, i, q] == j:
+                slot = q
+                break
+        return slot
+
+    @ti.func
+    def write(self, buf, i, q, j, mode, delta_t, vt, fn, ft, overlap):
+        self.partner[buf, i, q] = j
+        self.mode[buf, i, q] = ti.cast(mode, ti.i8)
+        self.delta_t[buf, i, q] = delta_t
+        self.vt_prev[buf, i, q] = vt
+        self.normal_force[buf, i, q] = fn
+        self.tangential_force[buf, i, q] = ft
+        self.overlap[buf, i, q] = overlap
+
+    def read(self, n: int) -> dict[str, np.ndarray]:
+        """The current records of the first n discs as flat arrays (snapshot times only)."""
+        p = int(self.parity[None])
+        count = self.count.to_numpy()[p, :n]
+        owner = np.repeat(np.arange(n, dtype=np.int32), count)
+        slot = np.concatenate([np.arange(c) for c in count]) if n else np.zeros(0, int)
+        slot = slot.astype(np.int64)
+
+        def take(f):
+            return f.to_numpy()[p, :n][owner, slot] if len(owner) else f.to_numpy()[p, :0, 0]
+
+        return {
+            "i": owner,
+            "j": take(self.partner).astype(np.int32),
+            "normal_force": take(self.normal_force),
+            "tangential_force": take(self.tangential_force),
+            "overlap": take(self.overlap),
+            "static": take(self.mode) == STATIC,
+            "delta_t": take(self.delta_t),
+        }

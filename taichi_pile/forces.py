@@ -1,0 +1,216 @@
+"""The contact laws of MODEL.md sections 2-4 as Taichi funcs, and the force phase.
+
+Normal (section 3): F_n = k_n delta_n - gamma_n v_n with gamma_n = 2 zeta sqrt(m_eff k_n), zeta
+derived from the requested restitution at configuration time; clipped at 0 unless clip_normal
+is false, and max(F_n, 0) always feeds the friction cap.
+Tangential (section 4): static spring-dashpot with the total static force capped by mu_s F_n,
+dynamic Coulomb friction mu_d F_n, switched by the epsilon-criterion and by sign reversals.
+The floor is a material of its own (index FLOOR); disc-disc contacts use index DISC.
+"""
+
+
+import taichi as ti
+
+from .config import Material
+from .contacts import DYNAMIC, STATIC
+from .errors import ERR_CONTACT_OVERFLOW
+
+DISC = 0
+FLOOR = 1
+
+
+@ti.data_oriented
+class Materials:
+    """Run-time material parameters (fields, so that a change needs no recompilation)."""
+
+    def __init__(self):
+        f64 = ti.f64
+        self.k_n = ti.field(f64, shape=2)
+        self.k_t = ti.field(f64, shape=2)
+        self.zeta = ti.field(f64, shape=2)
+        self.mu_s = ti.field(f64, shape=2)
+        self.mu_d = ti.field(f64, shape=2)
+        self.eps = ti.field(f64, shape=2)
+        self.gamma_t = ti.field(f64, shape=2)  # < 0: "paper", 2 sqrt(m_small k_t)
+        self.clip = ti.field(ti.i32, shape=2)
+
+    def set(self, index: int, mat: Material) -> None:
+        self.k_n[index] = mat.k_n
+        self.k_t[index] = mat.k_t
+        self.zeta[index] = mat.zeta
+        self.mu_s[index] = mat.mu_s
+        self.mu_d[index] = mat.mu_d
+        self.eps[index] = mat.eps
+        self.gamma_t[index] = -1.0 if mat.gamma_t == "paper" else float(mat.gamma_t)
+        self.clip[index] = int(mat.clip_normal)
+
+    @ti.func
+    def normal(self, p, delta_n, v_n, m_eff):
+        """(force applied, force for the friction cap, gamma_n)."""
+        gamma_n = 2.0 * self.zeta[p] * ti.sqrt(m_eff * self.k_n[p])
+        f = self.k_n[p] * delta_n - gamma_n * v_n
+        cap = ti.max(f, 0.0)
+        if self.clip[p]:
+            f = cap
+        return f, cap, gamma_n
+
+    @ti.func
+    def gamma_t_of(self, p, m_small):
+        g = self.gamma_t[p]
+        if g < 0.0:
+            g = 2.0 * ti.sqrt(m_small * self.k_t[p])
+        return g
+
+    @ti.func
+    def tangential(self, p, v_t, f_cap, gamma_t, is_new, mode_old, delta_t_old, vt_prev, dt):
+        """Stick-slip with the epsilon-criterion: (F_t, mode, delta_t)."""
+        eps = self.eps[p]
+        mode = mode_old
+        delta_t = delta_t_old
+        speed = ti.abs(v_t)
+        if is_new:
+            mode = STATIC if speed <= eps else DYNAMIC
+            delta_t = 0.0
+        elif mode == DYNAMIC:
+            if speed <= eps or v_t * vt_prev < 0.0:  # slowed down, or reversed across eps
+                mode = STATIC
+                delta_t = 0.0
+        elif speed > eps:
+            mode = DYNAMIC
+            delta_t = 0.0
+        f_t = 0.0
+        direction = ti.math.sign(v_t)
+        if mode == STATIC:
+            delta_t += v_t * dt
+            f_t = -(self.k_t[p] * delta_t + gamma_t * v_t)
+            if ti.abs(f_t) > self.mu_s[p] * f_cap:  # the total static force against mu_s
+                mode = DYNAMIC
+                delta_t = 0.0
+                if v_t == 0.0:
+                    direction = -ti.math.sign(f_t)
+        if mode == DYNAMIC:
+            f_t = -self.mu_d[p] * f_cap * direction
+        return f_t, mode, delta_t
+
+
+@ti.data_oriented
+class ContactForces:
+    """The force phase: every disc evaluates its floor contact and the pairs it owns."""
+
+    def __init__(self, materials: Materials, rotation: bool):
+        self.materials = materials
+        self.rotation = rotation
+        self.max_overlap = ti.field(ti.f64, shape=())
+        self.max_overlap_ratio = ti.field(ti.f64, shape=())  # overlap / smaller radius
+
+    @ti.func
+    def _contact(self, p, i, j, n, delta_n, v_rel, m_i, m_j, r_i, r_j, w_i, w_j, old, new, slot,
+                 table: ti.template(), dt):
+        """One contact of i with j (j = -1: floor, m_j ignored): force on i, torque parts."""
+        mats = self.materials
+        t = ti.Vector([-n[1], n[0]])
+        v_n = v_rel.dot(n)
+        v_t = v_rel.dot(t)
+        if ti.static(self.rotation):
+            v_t -= r_i * w_i + r_j * w_j
+        m_eff = m_i
+        m_small = m_i
+        if j >= 0:
+            m_eff = m_i * m_j / (m_i + m_j)
+            m_small = ti.min(m_i, m_j)
+        f_n, f_cap, gamma_n = mats.normal(p, delta_n, v_n, m_eff)
+        gamma_t = mats.gamma_t_of(p, m_small)
+        q = table.find(old, i, j)
+        is_new = q < 0
+        mode_old = STATIC
+        delta_old = 0.0
+        vt_prev = 0.0
+        if not is_new:
+            mode_old = ti.cast(table.mode[old, i, q], ti.i32)
+            delta_old = table.delta_t[old, i, q]
+            vt_prev = table.vt_prev[old, i, q]
+        f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_old, vt_prev, dt)
+        if slot < table.max_contacts:
+            table.write(new, i, slot, j, mode, delta_t, v_t, f_n, f_t, delta_n)
+        damping = 0.0  # this contact's share of the stability index, if static
+        if mode == STATIC:
+            damping = gamma_t + gamma_n
+        return f_n * n + f_t * t, f_t, damping, gamma_t * ti.cast(mode == STATIC, ti.f64)
+
+    @ti.func
+    def evaluate(self, i, discs: ti.template(), grid: ti.template(), table: ti.template(), errors: ti.template(), dt):
+        """Forces of disc i's contacts at the predicted state; writes i's new records."""
+        old = table.parity[None]
+        new = 1 - old
+        x_i = discs.position(i)
+        v_i = discs.velocity(i, dt)
+        r_i = discs.radius[i]
+        m_i = discs.mass[i]
+        w_i = 0.0
+        if ti.static(self.rotation):
+            w_i = discs.omega(i, dt)
+        f_i = ti.Vector([0.0, 0.0])
+        tau_i = 0.0
+        damp_i = 0.0
+        rot_i = 0.0
+        n_static_i = 0
+        slot = 0
+        # the floor y = 0
+        delta_f = r_i - x_i[1]
+        if delta_f > 0.0:
+            f, f_t, damping, g_rot = self._contact(FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i, m_i, m_i,
+                                                   r_i, 0.0, w_i, 0.0, old, new, slot, table, dt)
+            f_i += f
+            tau_i += -r_i * f_t
+            damp_i += damping
+            rot_i += g_rot
+            n_static_i += ti.cast(damping > 0.0, ti.i32)
+            slot += 1
+            ti.atomic_max(self.max_overlap[None], delta_f)
+            ti.atomic_max(self.max_overlap_ratio[None], delta_f / r_i)
+        # the pairs (i, j > i) of the neighbour list
+        for q in range(grid.count(i)):
+            j = grid.neighbour(i, q)
+            d = x_i - discs.position(j)
+            r_j = discs.radius[j]
+            reach = r_i + r_j
+            dist2 = d.dot(d)
+            if dist2 < reach * reach:
+                dist = ti.sqrt(dist2)
+                n = d / dist
+                m_j = discs.mass[j]
+                w_j = 0.0
+                if ti.static(self.rotation):
+                    w_j = discs.omega(j, dt)
+                f, f_t, damping, g_rot = self._contact(DISC, i, j, n, reach - dist, v_i - discs.velocity(j, dt), m_i,
+                                                       m_j, r_i, r_j, w_i, w_j, old, new, slot, table, dt)
+                f_i += f
+                discs.force[j] -= f  # Newton's third law, exactly
+                tau_i += -r_i * f_t
+                if ti.static(self.rotation):
+                    discs.torque[j] += -r_j * f_t
+                damp_i += damping
+                rot_i += g_rot
+                n_static_i += ti.cast(damping > 0.0, ti.i32)
+                discs.static_damping[j] += damping / m_j + self._rotation_damping(g_rot, m_j)
+                discs.n_static[j] += ti.cast(damping > 0.0, ti.i32)
+                slot += 1
+                ti.atomic_max(self.max_overlap[None], reach - dist)
+                ti.atomic_max(self.max_overlap_ratio[None], (reach - dist) / ti.min(r_i, r_j))
+        if slot > table.max_contacts:
+            errors.raise_(ERR_CONTACT_OVERFLOW, i, ti.cast(slot, ti.f64))
+            slot = table.max_contacts
+        table.count[new, i] = slot
+        discs.force[i] += f_i
+        if ti.static(self.rotation):
+            discs.torque[i] += tau_i
+        discs.static_damping[i] += damp_i / m_i + self._rotation_damping(rot_i, m_i)
+        discs.n_static[i] += n_static_i
+
+    @ti.func
+    def _rotation_damping(self, gamma_t_static, m):
+        """gamma_t R^2 / I = 2 gamma_t / m for a disc (I = m R^2 / 2); 0 without rotation."""
+        out = 0.0
+        if ti.static(self.rotation):
+            out = 2.0 * gamma_t_static / m
+        return out

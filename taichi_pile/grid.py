@@ -1,0 +1,169 @@
+"""Dynamic-grid neighbour search (Verlet list over a counting-sorted uniform grid).
+
+The grid knows no physics: it reads positions and radii and writes, for each disc i, the
+discs j > i whose surfaces are closer than `skin` (a half list: each pair once).
+
+A build: (1) the bounding box of the live discs and the largest radius; cells are
+2 R_max + skin wide, so every candidate pair lies in neighbouring cells; (2) counting sort:
+count discs per cell, exclusive prefix sum, scatter disc ids in cell order; (3) each disc scans
+the 3 x 3 cells around its own. The box follows the live discs, so a disc 3 m up costs no
+memory. When the box needs more cells than the capacity, cells are hashed into the capacity
+(bucket = linear index mod capacity): buckets then hold discs of several cells, and each
+candidate's own cell is compared, so the result is the same, only slower. A disc whose list is
+full sets the overflow error; the host raises (never a silent drop).
+
+Every loop reads its trip count from the `active` flag, so the same funcs run inside the
+serial many-steps kernel and as guarded top-level parallel loops of the per-step kernel.
+"""
+
+
+import taichi as ti
+
+from .errors import ERR_NEIGHBOUR_OVERFLOW, ERR_NON_FINITE
+
+
+@ti.data_oriented
+class NeighbourGrid:
+    def __init__(self, capacity: int, max_neighbours: int, skin: float, errors):
+        self.capacity = int(capacity)
+        self.max_neighbours = int(max_neighbours)
+        self.cell_capacity = max(4096, 8 * self.capacity)
+        self.skin = ti.field(ti.f64, shape=())
+        self.skin[None] = float(skin)
+        self.errors = errors
+        i32, f64 = ti.i32, ti.f64
+        self.cell_xy = ti.Vector.field(2, i32, shape=self.capacity)
+        self.bucket = ti.field(i32, shape=self.capacity)
+        self.rank = ti.field(i32, shape=self.capacity)
+        self.sorted_ids = ti.field(i32, shape=self.capacity)
+        self.cell_count = ti.field(i32, shape=self.cell_capacity)
+        self.cell_start = ti.field(i32, shape=self.cell_capacity + 1)
+        self.neighbours = ti.field(i32)
+        ti.root.dense(ti.ij, (self.capacity, self.max_neighbours)).place(self.neighbours)
+        self.n_neighbours = ti.field(i32, shape=self.capacity)
+        # grid geometry of the last build
+        self.lo = ti.Vector.field(2, f64, shape=())
+        self.hi = ti.Vector.field(2, f64, shape=())
+        self.r_max = ti.field(f64, shape=())
+        self.cell_size = ti.field(f64, shape=())
+        self.nx = ti.field(i32, shape=())
+        self.n_cells = ti.field(i32, shape=())
+        self.hashed = ti.field(i32, shape=())
+        self.active = ti.field(i32, shape=())  # 1 while a build is requested
+        self.builds = ti.field(ti.i64, shape=())
+
+    @ti.func
+    def _bucket_of(self, cx, cy):
+        lin = ti.cast(cx, ti.i64) + ti.cast(cy, ti.i64) * ti.cast(self.nx[None], ti.i64)
+        return ti.cast(lin % ti.cast(self.n_cells[None], ti.i64), ti.i32)
+
+    @ti.func
+    def build(self, n, discs: ti.template()):
+        """Rebuild the neighbour lists of discs 0..n-1 if `active`, then clear `active`."""
+        m = n * self.active[None]
+        # (1) bounding box and largest radius
+        if self.active[None]:
+            self.lo[None] = ti.Vector([1e300, 1e300])
+            self.hi[None] = ti.Vector([-1e300, -1e300])
+            self.r_max[None] = 0.0
+        for i in range(m):
+            x = discs.position(i)
+            if not (ti.abs(x[0]) < 1e30 and ti.abs(x[1]) < 1e30):  # NaN or runaway
+                self.errors.raise_(ERR_NON_FINITE, i, x[1])
+            ti.atomic_min(self.lo[None][0], x[0])
+            ti.atomic_min(self.lo[None][1], x[1])
+            ti.atomic_max(self.hi[None][0], x[0])
+            ti.atomic_max(self.hi[None][1], x[1])
+            ti.atomic_max(self.r_max[None], discs.radius[i])
+        if self.active[None]:
+            cell = 2.0 * self.r_max[None] + self.skin[None]
+            self.cell_size[None] = cell
+            ext = self.hi[None] - self.lo[None]
+            nx = ti.min(ext[0] / cell, 1e9) + 1.0
+            ny = ti.min(ext[1] / cell, 1e9) + 1.0
+            self.nx[None] = ti.cast(nx, ti.i32)
+            if nx * ny > self.cell_capacity:
+                self.n_cells[None] = self.cell_capacity
+                self.hashed[None] = 1
+            else:
+                self.n_cells[None] = ti.cast(nx, ti.i32) * ti.cast(ny, ti.i32)
+                self.hashed[None] = 0
+            if n == 0:
+                self.n_cells[None] = 1
+        # (2) counting sort
+        for c in range(self.n_cells[None] * self.active[None]):
+            self.cell_count[c] = 0
+        for i in range(m):
+            rel = (discs.position(i) - self.lo[None]) / self.cell_size[None]
+            cxy = ti.Vector([ti.cast(ti.floor(rel[0]), ti.i32), ti.cast(ti.floor(rel[1]), ti.i32)])
+            self.cell_xy[i] = cxy
+            b = self._bucket_of(cxy[0], cxy[1])
+            self.bucket[i] = b
+            self.rank[i] = ti.atomic_add(self.cell_count[b], 1)
+        ti.loop_config(serialize=True)
+        for c in range(self.n_cells[None] * self.active[None]):
+            if c == 0:
+                self.cell_start[0] = 0
+            self.cell_start[c + 1] = self.cell_start[c] + self.cell_count[c]
+        for i in range(m):
+            self.sorted_ids[self.cell_start[self.bucket[i]] + self.rank[i]] = i
+        # (3) neighbour lists
+        for i in range(m):
+            self._list_of(i, discs)
+            discs.x_build[i] = discs.position(i)
+        if self.active[None]:
+            self.builds[None] += 1
+            self.active[None] = 0
+
+    @ti.func
+    def _list_of(self, i, discs: ti.template()):
+        xi = discs.position(i)
+        ri = discs.radius[i]
+        cxy = self.cell_xy[i]
+        hashed = self.hashed[None]
+        nx = self.nx[None]
+        ny = self.n_cells[None] // ti.max(nx, 1)
+        seen = ti.Vector([-1, -1, -1, -1, -1, -1, -1, -1, -1])
+        count = 0
+        for k in ti.static(range(9)):
+            cx = cxy[0] + (k % 3) - 1
+            cy = cxy[1] + (k // 3) - 1
+            inside = hashed == 1 or (cx >= 0 and cy >= 0 and cx < nx and cy < ny)
+            b = -1
+            if inside:
+                b = self._bucket_of(cx, cy)
+                for q in ti.static(range(k)):
+                    if seen[q] == b:
+                        b = -1
+            seen[k] = b
+            if b >= 0:
+                for s in range(self.cell_start[b], self.cell_start[b + 1]):
+                    j = self.sorted_ids[s]
+                    if j > i and ti.abs(self.cell_xy[j][0] - cxy[0]) <= 1 and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
+                        d = xi - discs.position(j)
+                        reach = ri + discs.radius[j] + self.skin[None]
+                        if d.dot(d) < reach * reach:
+                            if count < self.max_neighbours:
+                                self.neighbours[i, count] = j
+                                count += 1
+                            else:
+                                self.errors.raise_(ERR_NEIGHBOUR_OVERFLOW, i, count + 1.0)
+        self.n_neighbours[i] = count
+
+    @ti.func
+    def count(self, i):
+        """How many discs j > i are in i's list."""
+        return self.n_neighbours[i]
+
+    @ti.func
+    def neighbour(self, i, q):
+        return self.neighbours[i, q]
+
+    def pairs(self, n: int):
+        """The (i, j) pairs of the current lists, as a numpy array (tests, diagnostics)."""
+        import numpy as np
+
+        nb = self.neighbours.to_numpy()[:n]
+        cnt = self.n_neighbours.to_numpy()[:n]
+        rows = [(i, int(nb[i, q])) for i in range(n) for q in range(cnt[i])]
+        return np.array(rows, dtype=np.int64).reshape(-1, 2)

@@ -1,0 +1,375 @@
+"""Simulation: owns the disc state, the grid, the contact table and the forces, and is the only
+place that knows the order of the phases of a time step:
+
+    predict (Gear)  ->  rebuild neighbour lists if a disc moved skin/2  ->  contact forces at
+    the predicted state (modes and delta_t updated there)  ->  correct (Gear), stability index
+
+Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` time steps inside
+one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
+600 discs a few us; and it is deterministic); "parallel" launches one kernel a step whose phases
+are parallel loops (large systems, GPUs; force sums use atomics, so the last bits vary).
+"""
+
+
+import math
+import warnings
+
+import numpy as np
+import taichi as ti
+
+from . import runtime
+from .config import C_REFUSE, C_WARN, Config
+from .contacts import ContactTable
+from .errors import (ERR_CONTACT_OVERFLOW, ERR_NEIGHBOUR_OVERFLOW, ERR_NON_FINITE, ERR_STABILITY,
+                     CapacityError, ErrorRecord, SimulationError, StabilityError)
+from .forces import DISC, FLOOR, ContactForces, Materials
+from .grid import NeighbourGrid
+from .integrator import gear_correct, gear_predict
+from .snapshots import Contacts, Snapshot
+from .state import DiscState
+
+__all__ = ["Simulation", "SimulationError", "StabilityError", "CapacityError"]
+
+
+@ti.data_oriented
+class Simulation:
+    """A world of discs on the floor y = 0 with the configured materials.
+
+    capacity: the most discs this world can hold (default cfg.deposition.n_discs).
+    """
+
+    def __init__(self, cfg: Config | None = None, capacity: int | None = None):
+        self.cfg = cfg = cfg if cfg is not None else Config()
+        self.arch = runtime.ensure_init(cfg.arch)
+        self.capacity = int(capacity or cfg.deposition.n_discs)
+        if self.capacity < 1:
+            raise ValueError(f"capacity: must be >= 1, got {capacity}")
+        num = cfg.numerics
+        mode = num.kernel_mode
+        if mode == "auto":
+            mode = "serial" if (self.arch == "cpu" and self.capacity <= num.parallel_above) else "parallel"
+        self.kernel_mode = mode
+        self.rotation = cfg.rotation
+        self.dt = cfg.dt
+        self._n = 0
+        self._steps = 0
+        self._warned_c = False
+
+        self.errors = ErrorRecord()
+        self.discs = DiscState(self.capacity)
+        self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors)
+        self.table = ContactTable(self.capacity, num.max_contacts)
+        self.materials = Materials()
+        self.materials.set(DISC, cfg.material)
+        self.materials.set(FLOOR, cfg.floor_material)
+        self.forces = ContactForces(self.materials, cfg.rotation)
+
+        self._dt = ti.field(ti.f64, shape=())
+        self._dt[None] = cfg.dt
+        self._gravity = ti.Vector.field(2, ti.f64, shape=())
+        self._gravity[None] = cfg.gravity
+        self._coef = ti.field(ti.f64, shape=5)
+        self._coef.from_numpy(np.array(cfg.gear_coefficients))
+        self._max_c = ti.field(ti.f64, shape=())
+        self._max_c_disc = ti.field(ti.i32, shape=())
+
+    # ---- run-time parameters ---------------------------------------------------------------
+    @property
+    def gravity(self) -> tuple[float, float]:
+        g = self._gravity[None]
+        return (float(g[0]), float(g[1]))
+
+    @gravity.setter
+    def gravity(self, value) -> None:
+        gx, gy = value
+        self._gravity[None] = (float(gx), float(gy))
+
+    @property
+    def n_discs(self) -> int:
+        return self._n
+
+    @property
+    def step_count(self) -> int:
+        return self._steps
+
+    @property
+    def time(self) -> float:
+        return self._steps * self.dt
+
+    @property
+    def max_overlap(self) -> float:
+        """The largest overlap (m) any contact has had so far."""
+        return float(self.forces.max_overlap[None])
+
+    @property
+    def max_overlap_ratio(self) -> float:
+        """The largest overlap so far relative to the smaller radius of its contact."""
+        return float(self.forces.max_overlap_ratio[None])
+
+    @property
+    def max_stability_index(self) -> float:
+        """The largest per-disc stability index C seen so far (MODEL.md section 6)."""
+        return float(self._max_c[None])
+
+    @property
+    def neighbour_builds(self) -> int:
+        return int(self.grid.builds[None])
+
+    # ---- adding discs ----------------------------------------------------------------------
+    def add_disc(self, position, radius: float, velocity=(0.0, 0.0), omega: float = 0.0,
+                 mass: float | None = None, angle: float = 0.0) -> int:
+        """Add a disc and return its index (its stable id and drop order).
+
+        mass defaults to the configured rule (cfg.deposition.mass, or density * pi R^2).
+        r2 is initialised from the disc's force at its initial state (gravity and the normal
+        forces of the contacts it starts in), so that free fall is exact from the first step.
+        """
+        if self._n >= self.capacity:
+            raise CapacityError(
+                f"the simulation holds at most {self.capacity} discs (capacity); create it with "
+                f"Simulation(cfg, capacity=...) or a larger deposition.n_discs"
+            )
+        x, y = (float(v) for v in position)
+        vx, vy = (float(v) for v in velocity)
+        if not radius > 0:
+            raise ValueError(f"radius: must be positive, got {radius}")
+        m = float(mass) if mass is not None else self.cfg.deposition.mass_of(radius)
+        if not m > 0:
+            raise ValueError(f"mass: must be positive, got {mass}")
+        if not all(math.isfinite(v) for v in (x, y, vx, vy, omega, angle)):
+            raise ValueError("position, velocity, omega and angle must be finite numbers")
+        i = self._n
+        self._kernel_add(i, x, y, vx, vy, float(angle), float(omega), float(radius), m)
+        self._n += 1
+        return i
+
+    @ti.kernel
+    def _kernel_add(self, i: ti.i32, x: ti.f64, y: ti.f64, vx: ti.f64, vy: ti.f64, phi: ti.f64,
+                    omega: ti.f64, r: ti.f64, m: ti.f64):
+        dt = self._dt[None]
+        d = self.discs
+        d.radius[i] = r
+        d.mass[i] = m
+        d.inertia[i] = 0.5 * m * r * r
+        # the normal forces of the contacts the disc starts in (tangential ones start at 0)
+        pos = ti.Vector([x, y])
+        vel = ti.Vector([vx, vy])
+        f = ti.Vector([0.0, 0.0])
+        if r - y > 0.0:
+            fn, cap, gn = self.materials.normal(FLOOR, r - y, vy, m)
+            f[1] += fn
+        for j in range(i):
+            dj = pos - d.position(j)
+            reach = r + d.radius[j]
+            if dj.dot(dj) < reach * reach:
+                dist = ti.sqrt(dj.dot(dj))
+                nrm = dj / dist
+                m_eff = m * d.mass[j] / (m + d.mass[j])
+                fn, cap, gn = self.materials.normal(DISC, reach - dist, (vel - d.velocity(j, dt)).dot(nrm), m_eff)
+                f += fn * nrm
+        acc = self._gravity[None] + f / m
+        g = ti.Matrix.zero(ti.f64, 5, 2)
+        g[0, 0], g[0, 1] = x, y
+        g[1, 0], g[1, 1] = vx * dt, vy * dt
+        g[2, 0], g[2, 1] = 0.5 * dt * dt * acc[0], 0.5 * dt * dt * acc[1]
+        d.gear[i] = g
+        p = ti.Matrix.zero(ti.f64, 5, 1)
+        p[0, 0] = phi
+        p[1, 0] = omega * dt
+        d.gear_phi[i] = p
+        self.table.count[self.table.parity[None], i] = 0
+        d.n[None] = i + 1
+        self.grid.active[None] = 1  # the new disc needs neighbours
+
+    # ---- the phases --------------------------------------------------------------------------
+    @ti.func
+    def _phase_predict(self, n):
+        half_skin2 = 0.25 * self.grid.skin[None] ** 2
+        for i in range(n):
+            g = gear_predict(self.discs.gear[i])
+            self.discs.gear[i] = g
+            if ti.static(self.rotation):
+                self.discs.gear_phi[i] = gear_predict(self.discs.gear_phi[i])
+            moved = self.discs.position(i) - self.discs.x_build[i]
+            if moved.dot(moved) > half_skin2:
+                self.grid.active[None] = 1
+
+    @ti.func
+    def _phase_forces(self, n):
+        dt = self._dt[None]
+        for i in range(n):
+            self.discs.force[i] = ti.Vector([0.0, 0.0])
+            self.discs.torque[i] = 0.0
+            self.discs.static_damping[i] = 0.0
+            self.discs.n_static[i] = 0
+        for i in range(n):
+            self.forces.evaluate(i, self.discs, self.grid, self.table, self.errors, dt)
+
+    @ti.func
+    def _phase_correct(self, n):
+        dt = self._dt[None]
+        half_dt2 = 0.5 * dt * dt
+        c = ti.Vector([self._coef[0], self._coef[1], self._coef[2], self._coef[3], self._coef[4]])
+        g = self._gravity[None]
+        for i in range(n):
+            m = self.discs.mass[i]
+            acc = g + self.discs.force[i] / m
+            self.discs.gear[i] = gear_correct(self.discs.gear[i], half_dt2 * acc, c)
+            if ti.static(self.rotation):
+                alpha = ti.Vector([self.discs.torque[i] / self.discs.inertia[i]])
+                self.discs.gear_phi[i] = gear_correct(self.discs.gear_phi[i], half_dt2 * alpha, c)
+            c_i = dt * self.discs.static_damping[i]
+            if c_i > C_WARN:
+                old = ti.atomic_max(self._max_c[None], c_i)
+                if c_i > old:
+                    self._max_c_disc[None] = i
+                if c_i > C_REFUSE:
+                    self.errors.raise_(ERR_STABILITY, i, c_i)
+
+    @ti.func
+    def _step(self, n):
+        self._phase_predict(n)
+        self.grid.build(n, self.discs)
+        self._phase_forces(n)
+        self._phase_correct(n)
+
+    @ti.kernel
+    def _kernel_steps_serial(self, steps: ti.i32) -> ti.i32:
+        n = self.discs.n[None]
+        done = 0
+        while done < steps:
+            self._step(n)
+            self.table.parity[None] = 1 - self.table.parity[None]
+            done += 1
+            if self.errors.code[None] != 0:
+                break
+        return done
+
+    @ti.kernel
+    def _kernel_step_parallel(self):
+        n = self.discs.n[None]
+        self._step(n)
+        self.table.parity[None] = 1 - self.table.parity[None]
+
+    @ti.kernel
+    def _kernel_rebuild(self):
+        self.grid.active[None] = 1
+        self.grid.build(self.discs.n[None], self.discs)
+
+    # ---- stepping ----------------------------------------------------------------------------
+    def advance(self, steps: int) -> None:
+        """Advance `steps` time steps (no Python work per step in serial mode).
+
+        Raises StabilityError, CapacityError or SimulationError naming the disc and the remedy;
+        the state is then the one of the step that failed.
+        """
+        steps = int(steps)
+        if steps < 0:
+            raise ValueError(f"steps: must be >= 0, got {steps}")
+        if steps == 0 or self._n == 0:
+            self._steps += steps
+            return
+        if self.kernel_mode == "serial":
+            done = 0
+            while done < steps:  # chunks keep the i32 step count and each launch bounded
+                chunk = min(steps - done, 1 << 20)
+                k = int(self._kernel_steps_serial(chunk))
+                done += k
+                self._steps += k
+                if k < chunk:
+                    break
+        else:
+            check_every = 256
+            for k in range(steps):
+                self._kernel_step_parallel()
+                self._steps += 1
+                if (k + 1) % check_every == 0 and self.errors.code[None] != 0:
+                    break
+        self._check()
+
+    def rebuild_neighbours(self) -> None:
+        """Rebuild the neighbour lists now from the current positions (diagnostics, tests)."""
+        if self._n:
+            self._kernel_rebuild()
+            self._check()
+
+    def neighbour_pairs(self) -> np.ndarray:
+        """The (i, j) pairs, i < j, of the current neighbour lists."""
+        return self.grid.pairs(self._n)
+
+    def _check(self) -> None:
+        code, disc, value = self.errors.read()
+        if code == 0:
+            max_c = self.max_stability_index
+            if max_c > C_WARN and not self._warned_c:
+                self._warned_c = True
+                warnings.warn(
+                    f"disc {int(self._max_c_disc[None])} reached stability index C = {max_c:.3f} "
+                    f"(> {C_WARN}, the run stops above {C_REFUSE}) at t = {self.time:.4f} s; "
+                    f"consider a smaller dt or gamma_t",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+            return
+        self.errors.clear()
+        where = f"at t = {self.time:.5f} s (step {self._steps})"
+        if code == ERR_STABILITY:
+            n_static = int(self.discs.n_static[disc])
+            raise StabilityError(
+                f"disc {disc} {where}: stability index C = {value:.3f} > {C_REFUSE} from its "
+                f"{n_static} static contacts (dt * sum of (gamma_t + gamma_n) / m"
+                f"{' + rotation terms' if self.rotation else ''}); the Gear scheme is unstable there. "
+                f"Use a smaller dt (about {self.dt * C_WARN / value:.2e} s keeps C below {C_WARN}), "
+                f"a smaller gamma_t{', or rotation = false' if self.rotation else ''}."
+            )
+        if code == ERR_NEIGHBOUR_OVERFLOW:
+            raise CapacityError(
+                f"disc {disc} {where}: its neighbour list is full ({self.grid.max_neighbours} "
+                f"entries, it needs at least {int(value)}); set numerics.max_neighbours higher "
+                f"or numerics.skin smaller"
+            )
+        if code == ERR_CONTACT_OVERFLOW:
+            raise CapacityError(
+                f"disc {disc} {where}: it has {int(value)} contacts to record but its "
+                f"contact-history table holds {self.table.max_contacts}; set "
+                f"numerics.max_contacts higher"
+            )
+        if code == ERR_NON_FINITE:
+            raise SimulationError(
+                f"disc {disc} {where}: its position is no longer finite (y = {value}); the "
+                f"integration blew up: lower dt"
+            )
+        raise SimulationError(f"unknown kernel error {code} for disc {disc} {where}")
+
+    # ---- reading back ------------------------------------------------------------------------
+    def snapshot(self) -> Snapshot:
+        """The current state as numpy arrays (tp.Snapshot), contacts included."""
+        n = self._n
+        d = self.discs.read(n, self.dt)
+        c = self.table.read(n)
+        return Snapshot(
+            time=self.time,
+            step=self._steps,
+            order=np.arange(n, dtype=np.int32),
+            contacts=Contacts(**c),
+            **d,
+        )
+
+    def kinetic_energy(self) -> float:
+        """Total kinetic energy (J), translational plus rotational."""
+        if self._n == 0:
+            return 0.0
+        return float(self._kernel_kinetic_energy())
+
+    @ti.kernel
+    def _kernel_kinetic_energy(self) -> ti.f64:
+        dt = self._dt[None]
+        e = 0.0
+        for i in range(self.discs.n[None]):
+            v = self.discs.velocity(i, dt)
+            e += 0.5 * self.discs.mass[i] * v.dot(v)
+            if ti.static(self.rotation):
+                w = self.discs.omega(i, dt)
+                e += 0.5 * self.discs.inertia[i] * w * w
+        return e
+

@@ -1,0 +1,59 @@
+"""Disc state: SoA Taichi fields with a capacity fixed at start. Data only, no physics.
+
+Disc k is the k-th disc added (its stable id and its drop order); discs are only ever appended,
+so index k names the same disc for the whole run and in every snapshot.
+
+Gear state (MODEL.md section 5): gear[k] is a 5 x 2 matrix whose row q holds the scaled
+derivative r_q = dt^q / q! d^q x / dt^q; gear_phi[k] is the same 5 x 1 for the angle.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+
+@ti.data_oriented
+class DiscState:
+    def __init__(self, capacity: int):
+        self.capacity = int(capacity)
+        f64, i32 = ti.f64, ti.i32
+        self.gear = ti.Matrix.field(5, 2, f64)
+        self.gear_phi = ti.Matrix.field(5, 1, f64)
+        self.radius = ti.field(f64)
+        self.mass = ti.field(f64)
+        self.inertia = ti.field(f64)
+        self.force = ti.Vector.field(2, f64)  # total contact force of the last evaluation
+        self.torque = ti.field(f64)
+        self.static_damping = ti.field(f64)  # sum over static contacts of gamma / m (section 6)
+        self.n_static = ti.field(i32)
+        self.x_build = ti.Vector.field(2, f64)  # position at the last neighbour-list build
+        for f in (self.gear, self.gear_phi, self.radius, self.mass, self.inertia, self.force,
+                  self.torque, self.static_damping, self.n_static, self.x_build):
+            ti.root.dense(ti.i, self.capacity).place(f)
+        self.n = ti.field(i32, shape=())  # live discs
+
+    @ti.func
+    def position(self, i):
+        return ti.Vector([self.gear[i][0, 0], self.gear[i][0, 1]])
+
+    @ti.func
+    def velocity(self, i, dt):
+        return ti.Vector([self.gear[i][1, 0], self.gear[i][1, 1]]) / dt
+
+    @ti.func
+    def omega(self, i, dt):
+        return self.gear_phi[i][1, 0] / dt
+
+    def read(self, n: int, dt: float) -> dict[str, np.ndarray]:
+        """Numpy copies of the first n discs (called at snapshot times only)."""
+        gear = self.gear.to_numpy()[:n]
+        phi = self.gear_phi.to_numpy().reshape(self.capacity, 5)[:n]
+        return {
+            "position": gear[:, 0, :].copy(),
+            "velocity": gear[:, 1, :] / dt,
+            "angle": phi[:, 0].copy(),
+            "omega": phi[:, 1] / dt,
+            "radius": self.radius.to_numpy()[:n],
+            "mass": self.mass.to_numpy()[:n],
+            "force": self.force.to_numpy()[:n],
+        }
