@@ -219,7 +219,7 @@ class Simulation:
                 alpha = ti.Vector([self.discs.torque[i] / self.discs.inertia[i]])
                 self.discs.gear_phi[i] = gear_correct(self.discs.gear_phi[i], half_dt2 * alpha, c)
             c_i = dt * self.discs.static_damping[i]
-            if c_i > C_WARN:
+            if c_i > self._max_c[None]:
                 old = ti.atomic_max(self._max_c[None], c_i)
                 if c_i > old:
                     self._max_c_disc[None] = i
@@ -354,6 +354,22 @@ class Simulation:
             contacts=Contacts(**c),
             **d,
         )
+
+    def first_overlap(self, position, radius: float) -> int:
+        """The index of a disc that a disc of `radius` at `position` would overlap, or -1."""
+        if self._n == 0:
+            return -1
+        return int(self._kernel_first_overlap(float(position[0]), float(position[1]), float(radius)))
+
+    @ti.kernel
+    def _kernel_first_overlap(self, x: ti.f64, y: ti.f64, r: ti.f64) -> ti.i32:
+        hit = -1
+        for j in range(self.discs.n[None]):
+            d = ti.Vector([x, y]) - self.discs.position(j)
+            reach = r + self.discs.radius[j]
+            if d.dot(d) < reach * reach:
+                ti.atomic_max(hit, j)
+        return hit
 
     def kinetic_energy(self) -> float:
         """Total kinetic energy (J), translational plus rotational."""

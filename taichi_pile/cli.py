@@ -1,0 +1,220 @@
+"""`taichi-pile ...`: parses, calls the API, prints progress; nothing else.
+
+Every error a user can cause (a bad key, a refused dt, a missing run directory, a path that
+cannot be written) ends in one line on stderr naming the key or file, and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tomllib
+import warnings
+from pathlib import Path
+
+PAPER_RUN = "paper_polydisperse"
+
+
+def _parse_value(text: str):
+    """A --set value as TOML (numbers, booleans, strings, lists); a bare word as a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _parse_sets(groups: list[list[str]] | None) -> dict:
+    out = {}
+    for pair in (p for group in groups or [] for p in group):
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise SystemExit(_error(f"--set {pair!r}: expected KEY=VALUE, e.g. material.mu_s=0.8"))
+        out[key.strip()] = _parse_value(value.strip())
+    return out
+
+
+def _error(message: str) -> int:
+    print(f"taichi-pile: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _free_run_dir(name: str) -> Path:
+    base = Path("runs") / name
+    path, k = base, 2
+    while path.exists():
+        path = base.with_name(f"{base.name}-{k}")
+        k += 1
+    return path
+
+
+# ---- commands --------------------------------------------------------------------------------
+
+
+def cmd_run(args) -> int:
+    import taichi_pile as tp
+
+    cfg = tp.Config.from_toml(args.config) if args.config else tp.Config()
+    overrides = _parse_sets(args.set)
+    if overrides:
+        cfg = cfg.with_values(overrides)
+    name = Path(args.config).stem if args.config else PAPER_RUN
+    out = Path(args.out) if args.out else _free_run_dir(name)
+    if out.exists() and any(out.iterdir()):
+        if not args.overwrite:
+            return _error(f"{out}: exists and is not empty; choose another --out or pass --overwrite")
+        if not (out / "manifest.json").exists():
+            return _error(f"{out}: --overwrite only replaces a run directory (it has no manifest.json)")
+        shutil.rmtree(out)
+    d = cfg.deposition
+    print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
+          f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
+    run = tp.deposit(cfg, out=out, progress=not args.quiet)
+    s = run.summary
+    print(f"run:           {run.path}")
+    print(f"discs:         {s['n_discs']} ({s['discs_apart_from_pile']} apart from the pile)")
+    print(f"simulated:     {s['simulated_time']:.3f} s in {s['steps']} steps, settled: {s['settled']}")
+    print(f"wall time:     {s['wall_time_s']:.1f} s ({s['disc_steps_per_s']:.3e} disc-steps/s)")
+    print(f"max overlap:   {s['max_overlap_m'] * 1e3:.3f} mm ({100 * s['max_overlap_ratio']:.1f}% of the smaller radius)")
+    print(f"max stability: C = {s['max_stability_index']:.3f}")
+    if s.get("stopped_early"):
+        print(f"stopped early: {s['stopped_early']}")
+    if cfg.output.movie and not args.no_movie:
+        movie_path = Path(cfg.output.movie_dir) / f"{run.path.name}.mp4"
+        path = tp.write_movie(run, movie_path, fps=cfg.output.fps, colour_by=cfg.output.colour_by,
+                              force_network=cfg.output.force_network, progress=not args.quiet)
+        print(f"movie:         {path}")
+    return 0
+
+
+def cmd_movie(args) -> int:
+    import taichi_pile as tp
+
+    run = tp.load_run(args.run_dir)
+    cfg = run.config
+    out = Path(args.out) if args.out else Path(cfg.output.movie_dir) / f"{run.path.name}.mp4"
+    path = tp.write_movie(run, out, fps=args.fps or cfg.output.fps,
+                          colour_by=args.colour_by or cfg.output.colour_by,
+                          force_network=args.force_network, width=args.width, progress=True)
+    print(path)
+    return 0
+
+
+def cmd_still(args) -> int:
+    import taichi_pile as tp
+    from .movie import write_still
+
+    run = tp.load_run(args.run_dir)
+    path = write_still(run, args.out, time=args.time, width=args.width,
+                       colour_by=args.colour_by or run.config.output.colour_by,
+                       force_network=args.force_network)
+    print(path)
+    return 0
+
+
+def cmd_analyze(args) -> int:
+    import taichi_pile as tp
+    from . import analysis
+
+    run = tp.load_run(args.run_dir)
+    results = analysis.analyze_run(run)
+    analysis.write_report(run, results)
+    print(analysis.format_table(results))
+    print(f"\nwrote {run.path / 'analysis.json'} and figures in {run.path}")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import run_sweep
+
+    path = run_sweep(args.sweep, workers=args.workers, scheduler=args.scheduler, out=args.out,
+                     progress=True)
+    print(path)
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .benchmark import main as bench_main
+
+    return bench_main((["--quick"] if args.quick else []) + (["--paper"] if args.paper else []))
+
+
+# ---- parser ----------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+    from .config import COLOUR_MODES
+
+    p = argparse.ArgumentParser(prog="taichi-pile", description="2D granular deposition with stick-slip contacts")
+    p.add_argument("--version", action="version", version=f"taichi-pile {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a deposition (default: the paper's polydisperse run)")
+    r.add_argument("config", nargs="?", help="a TOML configuration (see examples/)")
+    r.add_argument("--out", help="run directory (default: runs/<config name>, numbered if taken)")
+    r.add_argument("--set", nargs="+", action="append", metavar="KEY=VALUE",
+                   help="override dotted keys, e.g. --set material.mu_s=0.8 deposition.n_discs=100")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing run directory at --out")
+    r.add_argument("--no-movie", action="store_true", help="do not write the movie")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=cmd_run)
+
+    m = sub.add_parser("movie", help="render a run directory into a movie (.mp4 or .gif)")
+    m.add_argument("run_dir")
+    m.add_argument("--colour-by", choices=COLOUR_MODES)
+    m.add_argument("--force-network", action="store_true")
+    m.add_argument("--fps", type=int)
+    m.add_argument("--width", type=int, default=1280)
+    m.add_argument("--out", help="movie file (default: movies/<run name>.mp4)")
+    m.set_defaults(func=cmd_movie)
+
+    s = sub.add_parser("still", help="one frame of a run as a PNG")
+    s.add_argument("run_dir")
+    s.add_argument("--time", type=float, help="simulated time of the frame (default: the final state)")
+    s.add_argument("--out", required=True, help="PNG file")
+    s.add_argument("--colour-by", choices=COLOUR_MODES)
+    s.add_argument("--force-network", action="store_true")
+    s.add_argument("--width", type=int, default=1280)
+    s.set_defaults(func=cmd_still)
+
+    a = sub.add_parser("analyze", help="measure a run: angle of repose, packing, contacts, events")
+    a.add_argument("run_dir")
+    a.set_defaults(func=cmd_analyze)
+
+    w = sub.add_parser("sweep", help="run a parameter sweep (Dask) and plot angle of repose vs friction")
+    w.add_argument("sweep", help="a sweep TOML (see examples/sweep_friction.toml)")
+    w.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
+    w.add_argument("--scheduler", help="address of an existing Dask scheduler, tcp://host:port")
+    w.add_argument("--out", help="sweep directory (default: from the sweep file)")
+    w.set_defaults(func=cmd_sweep)
+
+    b = sub.add_parser("bench", help="print engine throughput (disc-steps per second)")
+    b.add_argument("--quick", action="store_true", help="N = 600 only")
+    b.add_argument("--paper", action="store_true", help="also time the full paper run (minutes)")
+    b.set_defaults(func=cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .config import ConfigError, StabilityWarning
+    from .errors import SimulationError
+    from .snapshots import RunError
+
+    args = build_parser().parse_args(argv)
+    warnings.simplefilter("default", StabilityWarning)
+    warnings.formatwarning = lambda msg, cat, *a, **k: f"taichi-pile: warning: {msg}\n"
+    try:
+        return args.func(args)
+    except (ConfigError, RunError, SimulationError) as exc:
+        return _error(str(exc))
+    except (ValueError, OSError) as exc:
+        return _error(str(exc))
+    except KeyboardInterrupt:
+        print("\ntaichi-pile: interrupted; the run directory is marked incomplete", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""A one-line progress bar on stderr for long runs (simulation, encoding)."""
+
+import sys
+import time
+
+
+def _clock(seconds: float) -> str:
+    if seconds != seconds or seconds == float("inf"):
+        return "--:--"
+    seconds = int(seconds)
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
+
+
+class ProgressBar:
+    """Redraws at most every `interval` seconds; `update(done, extra)` with done in [0, total]."""
+
+    def __init__(self, total: float, label: str = "", enabled: bool = True, interval: float = 0.5,
+                 stream=None, width: int = 24):
+        self.total = float(total)
+        self.label = label
+        self.enabled = enabled
+        self.interval = interval
+        self.stream = stream or sys.stderr
+        self.width = width
+        self.start = time.perf_counter()
+        self._last = -1e9
+        self._drawn = False
+
+    def update(self, done: float, extra: str = "", force: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if not force and now - self._last < self.interval:
+            return
+        self._last = now
+        frac = min(max(done / self.total, 0.0), 1.0) if self.total > 0 else 1.0
+        elapsed = now - self.start
+        eta = elapsed * (1 - frac) / frac if frac > 0 else float("inf")
+        bar = "#" * int(frac * self.width)
+        line = (f"\r{self.label} [{bar:<{self.width}}] {100 * frac:5.1f}% {extra} "
+                f"elapsed {_clock(elapsed)} ETA {_clock(eta)}")
+        self.stream.write(line)
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self, extra: str = "") -> None:
+        if self.enabled:
+            self.update(self.total, extra, force=True)
+            self.stream.write("\n")
+            self.stream.flush()
