@@ -8,13 +8,16 @@ The public API (see README.md):
     run = tp.deposit(cfg, out="runs/paper"); run = tp.load_run("runs/paper")
     tp.render(snap); tp.write_movie(run, "movies/paper.mp4")
 
-Names are imported lazily, so `import taichi_pile` neither imports nor initialises Taichi.
+`import taichi_pile` never initialises Taichi (tp.init or the first Simulation does).
 """
 
 from importlib import import_module
 
 from .config import Config, ConfigError, StabilityWarning
 from .snapshots import Contacts, Run, RunError, Snapshot, load_run
+
+# bound eagerly: importing the submodule `render` would otherwise shadow the function
+from .render import render  # noqa: E402  (imports Taichi, does not initialise it)
 
 __version__ = "0.1.0"
 
@@ -25,15 +28,15 @@ _LAZY = {
     "StabilityError": ("simulation", "StabilityError"),
     "CapacityError": ("simulation", "CapacityError"),
     "deposit": ("deposition", "deposit"),
-    "render": ("render", "render"),
     "write_movie": ("movie", "write_movie"),
+    "write_still": ("movie", "write_still"),
     "analysis": ("analysis", None),
     "plots": ("plots", None),
 }
 
 __all__ = [
     "Config", "ConfigError", "StabilityWarning", "Contacts", "Run", "RunError", "Snapshot",
-    "load_run", *_LAZY,
+    "load_run", "render", *_LAZY,
 ]
 
 

@@ -69,24 +69,29 @@ def discs_apart_from_pile(snap: Snapshot) -> int:
 
 
 def pile_mask(snap: Snapshot) -> np.ndarray:
-    """True for the discs of the pile: the largest group connected by disc-disc contacts.
+    """True for the discs of the pile: the largest group connected by disc-disc contacts, and
+    the discs caged inside it (a small disc under the pile's surface touching nothing but the
+    floor, or nothing at all).
 
-    Without any disc-disc contact the pile is the discs touching the floor; a snapshot with no
-    contacts listed at all (geometry only) is all pile.
+    Without any disc-disc contact the pile is the discs touching the floor (by their floor
+    contacts, or, with no contacts listed at all, by geometry: within 1 % of R of the floor).
     """
     n = snap.n_discs
     if n == 0:
         return np.zeros(0, dtype=bool)
     c = snap.contacts
     if len(c) == 0:
-        return np.ones(n, dtype=bool)
+        return np.asarray(snap.position[:, 1] - snap.radius <= 0.01 * snap.radius)
     labels = contact_components(snap)
     counts = np.bincount(labels, minlength=n)
     if counts.max() <= 1:
         on_floor = np.zeros(n, dtype=bool)
         on_floor[c.i[c.j < 0].astype(np.int64)] = True
         return on_floor
-    return labels == np.argmax(counts)
+    main = labels == np.argmax(counts)
+    s = surface(snap, pile=main)
+    caged = ~main & (snap.position[:, 1] + snap.radius < s.at(snap.position[:, 0]))
+    return main | caged
 
 
 def near_pairs(snap: Snapshot, gap_tol: float = 0.1, mask: np.ndarray | None = None):
@@ -185,19 +190,50 @@ def surface(snap: Snapshot, dx: float | None = None, pile: np.ndarray | None = N
     return Surface(xs, h, owner, pile, np.unique(owner[owner >= 0]))
 
 
+def _semicircle_filter(h: np.ndarray, dx: float, radius: float, op: str) -> np.ndarray:
+    """min_u (h(x+u) - c(u)) ('erode') or max_u (h(x+u) + c(u)) ('dilate'), c(u) =
+    sqrt(radius^2 - u^2), |u| <= radius; outside the samples h is 0 (the floor)."""
+    k = int(radius / dx)
+    hp = np.concatenate([np.zeros(k), h, np.zeros(k)])
+    out = np.full(len(h), np.inf if op == "erode" else -np.inf)
+    for u in range(-k, k + 1):
+        cap = math.sqrt(max(radius * radius - (u * dx) ** 2, 0.0))
+        seg = hp[k + u:k + u + len(h)]
+        out = np.minimum(out, seg - cap) if op == "erode" else np.maximum(out, seg + cap)
+    return out
+
+
 def _eroded(s: Surface, depth: float) -> np.ndarray:
     """g(x): the highest y at which a disc of radius `depth` centred at (x, y) lies below the
     envelope everywhere (the envelope eroded by a semicircle)."""
     if len(s.xs) < 2:
         return s.h - depth
+    return _semicircle_filter(s.h, s.xs[1] - s.xs[0], depth, "erode")
+
+
+def opened_profile(h: np.ndarray, dx: float, radius: float) -> np.ndarray:
+    """h as a ball of `radius` pushed up from below sees it (morphological opening): peaks
+    narrower than the ball (a single column of discs balancing on the top) are cut off."""
+    if len(h) < 2 or radius <= 0:
+        return h.copy()
+    k = int(radius / dx) + 1
+    hp = np.concatenate([np.zeros(2 * k), h, np.zeros(2 * k)])
+    centre = _semicircle_filter(hp, dx, radius, "erode")  # highest centre of the ball below h
+    opened = _semicircle_filter(centre, dx, radius, "dilate")  # the ball's upper edge
+    return np.clip(opened[2 * k:2 * k + len(h)], 0.0, h)
+
+
+def closed_profile(s: Surface, radius: float) -> np.ndarray:
+    """The envelope as a ball of `radius` rolling over it sees it (morphological closing):
+    the cusps and valleys narrower than the ball are filled."""
+    if len(s.xs) < 2 or radius <= 0:
+        return s.h.copy()
     dx = s.xs[1] - s.xs[0]
-    k = int(depth / dx)
-    hp = np.concatenate([np.zeros(k), s.h, np.zeros(k)])
-    g = np.full(len(s.h), np.inf)
-    for u in range(-k, k + 1):
-        cap = math.sqrt(max(depth * depth - (u * dx) ** 2, 0.0))
-        g = np.minimum(g, hp[k + u:k + u + len(s.h)] - cap)
-    return g
+    k = int(radius / dx) + 1
+    hp = np.concatenate([np.zeros(2 * k), s.h, np.zeros(2 * k)])
+    centre = _semicircle_filter(hp, dx, radius, "dilate")  # lowest centre height of the ball
+    closed = _semicircle_filter(centre, dx, radius, "erode")  # the ball's lower edge
+    return np.maximum(closed[2 * k:2 * k + len(s.h)], s.h)
 
 
 def depth_below_surface(snap: Snapshot, s: Surface | None = None) -> np.ndarray:
@@ -298,8 +334,9 @@ def fit_angle_of_repose(
     snap: Snapshot,
     toe_fraction: float = 0.1,
     toe_diameters: float = 1.0,
-    top_fraction: float = 0.9,
+    top_fraction: float = 0.8,
     dip_diameters: float = 2.0,
+    ball_diameters: float = 1.0,
     reject: float = 3.0,
     min_points: int = 4,
     dx: float | None = None,
@@ -308,11 +345,13 @@ def fit_angle_of_repose(
 
     Method (docs/analysis.md): the surface is the upper envelope of the pile (`surface`).
     Scanning from the left toe towards the right, the left flank ends at its first peak: the
-    highest point reached before the envelope falls more than `dip_diameters` mean diameters
-    below it (a crater, or the valley of a two-peaked pile), or the pile's highest point if it
-    comes first. The surface discs of the flank whose top lies above the toe height
-    (max(toe_fraction * H, toe_diameters mean diameters)) and below top_fraction times the
-    flank's peak height are fitted by a straight line (total least squares on their centres,
+    highest point reached before the envelope, smoothed by a ball of `ball_diameters` times the
+    largest pile diameter rolled over it and pushed up under it (the cusps between large
+    surface discs filled, a single column balancing on the top cut off), falls more than `dip_diameters` mean diameters below it (a crater, or the valley of a
+    two-peaked pile), or the pile's highest point if it comes first. The surface discs of the
+    flank whose centre lies above the toe height (max(toe_fraction * H, toe_diameters mean
+    diameters)) and below top_fraction times the flank's peak height are fitted by a straight
+    line (total least squares on their centres,
     outliers beyond `reject` robust sigmas removed). The right flank is the mirror image.
     Returns angles in degrees with one standard error each; NaN where fewer than `min_points`
     discs are left.
@@ -330,27 +369,31 @@ def fit_angle_of_repose(
     dip = dip_diameters * d_mean
     covered = s.owner >= 0
 
+    ball = ball_diameters * 2.0 * float(snap.radius[pile].max())
+    hc = opened_profile(closed_profile(s, ball), s.xs[1] - s.xs[0] if len(s.xs) > 1 else 1.0, ball)
+
     def first_peak(h: np.ndarray) -> int:
         run = np.maximum.accumulate(h)
-        fall = np.flatnonzero((run - h > dip) | (h >= H - 1e-12))
+        top = h.max()
+        fall = np.flatnonzero((run - h > dip) | (h >= top - 1e-12))
         if len(fall) == 0:
             return int(np.argmax(h))
         k = int(fall[0])
-        if h[k] >= H - 1e-12:
+        if h[k] >= top - 1e-12:
             return k
         return int(np.argmax(h[:k + 1]))
 
-    kl = first_peak(s.h)
-    kr = len(s.h) - 1 - first_peak(s.h[::-1])
+    kl = first_peak(hc)
+    kr = len(s.h) - 1 - first_peak(hc[::-1])
     x = snap.position[:, 0].astype(float)
     y = snap.position[:, 1].astype(float)
 
     def flank_points(cols: np.ndarray, peak_h: float) -> np.ndarray:
-        sel = cols[covered[cols] & (s.h[cols] >= toe) & (s.h[cols] <= top_fraction * peak_h)]
-        discs = np.unique(s.owner[sel])
+        discs = np.unique(s.owner[cols[covered[cols]]])
+        discs = discs[(y[discs] >= toe) & (y[discs] <= top_fraction * peak_h)]
         return np.stack([x[discs], y[discs]], axis=1) if len(discs) else np.zeros((0, 2))
 
-    hl, hr = float(s.h[kl]), float(s.h[kr])
+    hl, hr = float(hc[kl]), float(hc[kr])
     floor_sigma = 0.05 * d_mean
     left = _flank(flank_points(np.arange(0, kl + 1), hl), "left", reject, min_points, floor_sigma)
     right = _flank(flank_points(np.arange(kr, len(s.h)), hr), "right", reject, min_points, floor_sigma)
@@ -521,13 +564,14 @@ def void_size_distribution(snap: Snapshot, bins: int = 20, **kw) -> dict[str, An
             "mean": float(rel.mean()), "median": float(np.median(rel)), "max": float(rel.max())}
 
 
-def psi6(snap: Snapshot, neighbours: str = "near", gap_tol: float = 0.1) -> np.ndarray:
+def psi6(snap: Snapshot, neighbours: str = "near", gap_tol: float = 0.1, pile: np.ndarray | None = None) -> np.ndarray:
     """Local hexagonal order psi6_k = (1/n_k) sum_j exp(6 i theta_kj) of every disc (complex).
 
     neighbours = "near": discs whose gap is below gap_tol (R_k + R_j); "contacts": the disc-disc
-    contacts of the snapshot. Discs with fewer than 2 neighbours get NaN. Only pile discs count.
+    contacts of the snapshot. Discs with fewer than 2 neighbours get NaN. Only pile discs count
+    (`pile`: a mask to use instead of `pile_mask`).
     """
-    pile = pile_mask(snap)
+    pile = pile_mask(snap) if pile is None else np.asarray(pile, dtype=bool)
     if neighbours == "contacts":
         c = snap.contacts
         keep = (c.j >= 0)
@@ -729,7 +773,9 @@ class EventParams:
     avalanche_min_size: int = 2  # surface groups of at least this many discs moving down
     avalanche_surface_fraction: float = 0.5
     rearrangement_max_size: int = 2  # at most this many discs below the surface, descending
-    crater_radius: float = 4.0  # groups within this many d of an impact are a crater
+    crater_radius: float = 3.0  # groups within this many d of an impact are a crater ...
+    crater_min_size: int = 2  # ... when they have at least this many discs
+    landing_frames: int = 1  # a disc is a candidate once it has been in the pile this many frames
     link_gap: float = 0.25  # moving discs closer than link_gap * (R_i + R_j) form one group
     merge: bool = True  # an event going on over consecutive frame pairs is one event
 
@@ -786,12 +832,14 @@ def detect_events(frames: Sequence[Snapshot], params: EventParams | None = None,
     """Rearrangements between consecutive frames of a series, classified.
 
     Disc k is the same disc in every frame (new discs are appended). Between frames a and b
-    the candidates are the discs in the pile in frame a; a disc moved if its displacement
+    the candidates are the discs that have been in the pile (`pile_mask`) for the last
+    `landing_frames` + 1 frames up to a: the disc falling from the drop point, and the disc that
+    has just landed and still bounces, are not candidates. A disc moved if its displacement
     exceeds move * R. Moving discs closer than link_gap * (R_i + R_j) (in frame a) form a group.
     A group is, in this order:
-      crater               within crater_radius of an impact (a disc that joined the pile
-                           between a and b: the disc falling from the drop point is never a
-                           candidate itself, only its landing point is used);
+      crater               >= crater_min_size discs within crater_radius of an impact (a
+                           disc that joined the pile between a and b; only its landing point
+                           is used, it is not counted in the size);
       internal_landslide   >= landslide_min_size discs, reaching deeper than landslide_depth
                            below the surface, moving coherently;
       surface_avalanche    >= avalanche_min_size discs, mostly surface discs, moving down;
@@ -804,24 +852,30 @@ def detect_events(frames: Sequence[Snapshot], params: EventParams | None = None,
     P = params or EventParams(**kw)
     events: list[Event] = []
     prev_frame = None
+    streak = np.zeros(0, dtype=np.int64)  # frames in a row each disc has been in the pile
+    pile_b = None
     for fi in range(len(frames)):
         cur = frames[fi]
         if prev_frame is None:
             prev_frame = cur
+            pile_b = pile_mask(cur)
+            streak = pile_b.astype(np.int64) * (P.landing_frames + 1)  # the first frame: settled
             continue
         a, b = prev_frame, cur
         prev_frame = cur
         na = a.n_discs
-        if na == 0 or b.n_discs < na:
-            continue
-        pile_a = pile_mask(a)
+        pile_a = pile_b
         pile_b = pile_mask(b)
-        if not pile_a.any():
+        grown = np.zeros(b.n_discs, dtype=np.int64)
+        grown[:min(len(streak), b.n_discs)] = streak[:b.n_discs]
+        streak_a = grown[:na].copy()
+        streak = np.where(pile_b, grown + 1, 0)
+        if na == 0 or b.n_discs < na or not pile_a.any():
             continue
         d_mean = 2.0 * float(np.mean(a.radius[pile_a]))
         disp = b.position[:na].astype(float) - a.position.astype(float)
         dist = np.hypot(disp[:, 0], disp[:, 1])
-        moving = pile_a & (dist > P.move * a.radius)
+        moving = pile_a & (streak_a > P.landing_frames) & (dist > P.move * a.radius)
         # impacts: discs that were not in the pile in a (falling, or new) and are in b
         joined = np.flatnonzero(pile_b[:na] & ~pile_a)
         new = np.arange(na, b.n_discs)
@@ -839,7 +893,7 @@ def detect_events(frames: Sequence[Snapshot], params: EventParams | None = None,
             dmax, dmean = float(depth[g].max()), float(depth[g].mean())
             surf_frac = float(at_surface[g].mean())
             kind = "other"
-            if len(impacts) and np.min(np.hypot(*(a.position[g][:, None, :] - impacts[None, :, :]).transpose(2, 0, 1))) \
+            if len(g) >= P.crater_min_size and len(impacts) and np.min(np.hypot(*(a.position[g][:, None, :] - impacts[None, :, :]).transpose(2, 0, 1))) \
                     <= P.crater_radius * d_mean:
                 kind = "crater"
             elif len(g) >= P.landslide_min_size and dmax > P.landslide_depth * d_mean and coh >= P.coherence:

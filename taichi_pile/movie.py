@@ -25,6 +25,7 @@ from .snapshots import Run, Snapshot
 
 MOVIE_FORMATS = (".mp4", ".gif")
 STILL_FORMATS = (".png",)
+H264_PRESET = "superfast"  # x264 speed/size trade-off (see docs/rendering.md)
 
 
 class MovieError(RenderError):
@@ -136,7 +137,7 @@ def _writer(tmp: Path, width: int, height: int, fps: float, quality: float):
     else:
         gen = imageio_ffmpeg.write_frames(
             str(tmp), (width, height), fps=fps, codec="libx264", quality=quality, macro_block_size=2,
-            output_params=["-preset", "veryfast", "-movflags", "+faststart", "-f", "mp4"])
+            output_params=["-preset", H264_PRESET, "-movflags", "+faststart", "-f", "mp4"])
     gen.send(None)  # start ffmpeg
     return gen
 

@@ -1,7 +1,7 @@
 """Off-screen rasteriser: discs, colours and force lines into an RGB image (no window).
 
 One Taichi kernel over pixels draws a frame. Discs and force segments are first binned into
-16 x 16 pixel screen tiles on the host (numpy, vectorised); each pixel then loops over the few
+8 x 8 pixel screen tiles on the host (numpy, vectorised); each pixel then loops over the few
 items of its own tile only, so the cost is about (pixels + covered tiles), not pixels x discs.
 Items are composited in index order (discs in drop order, segments by rising force), so a
 frame is deterministic with any number of threads. Edges are anti-aliased analytically
@@ -17,7 +17,6 @@ for a whole movie: the camera, the colour ranges and the force scale (see docs/r
 
 
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -208,8 +207,12 @@ class View:
 
         if isinstance(run_or_snapshots, Run):
             run = run_or_snapshots
+            import warnings
+
             try:
-                config = run.config
+                with warnings.catch_warnings():  # the run's dt warnings are not the movie's business
+                    warnings.simplefilter("ignore")
+                    config = run.config
             except Exception:  # a run written without a readable config: frame the frames
                 config = None
             extra = [] if config is not None or len(run.snapshots) == 0 else [run.snapshots[0]]
@@ -317,6 +320,7 @@ def _parse_colour(colour) -> tuple[float, float, float]:
 _P_TILE, _P_NTX, _P_BG, _P_FLOOR_Y, _P_FLOOR, _P_FADE, _P_OUTLINE, _P_OUTLINE_DARK, _P_ROT_HW, \
     _P_ROT = 0, 1, 2, 5, 6, 9, 10, 11, 12, 13
 _N_PARAMS = 16
+_SEG_COLUMNS = 13
 
 
 @ti.func
@@ -351,7 +355,8 @@ def _kernel_draw(img: ti.types.ndarray(dtype=ti.u8, ndim=3),
     """One parallel task per screen tile, its TILE x TILE pixels in turn.
 
     discs rows: cx, cy, r (pixels), R, G, B, angle (rad), rotation line (0/1);
-    segs rows: ax, ay, bx, by, half width (pixels), R, G, B."""
+    segs rows: ax, ay, bx - ax, by - ay, half width (pixels), R, G, B, 1 / |b - a|^2,
+    then the pixel box the line can touch: xmin, xmax, ymin, ymax (see force_segments)."""
     height, width = img.shape[0], img.shape[1]
     ntx = ti.cast(params[_P_NTX], ti.i32)
     bg = ti.Vector([params[_P_BG], params[_P_BG + 1], params[_P_BG + 2]], dt=ti.f32)
@@ -394,15 +399,15 @@ def _kernel_draw(img: ti.types.ndarray(dtype=ti.u8, ndim=3),
                         c = c + (fill - c) * cov
                 for k in range(s0, s1):
                     s = seg_items[k]
-                    reach = ti.max(segs[s, 4], ti.f32(0.5)) + ti.f32(0.5)
-                    if fx < ti.min(segs[s, 0], segs[s, 2]) - reach or fx > ti.max(segs[s, 0], segs[s, 2]) + reach \
-                            or fy < ti.min(segs[s, 1], segs[s, 3]) - reach or fy > ti.max(segs[s, 1], segs[s, 3]) + reach:
-                        continue
-                    dist = _segment_distance(fx, fy, segs[s, 0], segs[s, 1], segs[s, 2], segs[s, 3])
-                    cov = _line_coverage(dist, segs[s, 4])
-                    if cov > ti.f32(0.0):
-                        col = ti.Vector([segs[s, 5], segs[s, 6], segs[s, 7]], dt=ti.f32)
-                        c = c + (col - c) * cov
+                    if segs[s, 9] <= fx <= segs[s, 10] and segs[s, 11] <= fy <= segs[s, 12]:
+                        ex, ey = fx - segs[s, 0], fy - segs[s, 1]
+                        ux, uy = segs[s, 2], segs[s, 3]
+                        u = ti.math.clamp((ex * ux + ey * uy) * segs[s, 8], ti.f32(0.0), ti.f32(1.0))
+                        ex, ey = ex - u * ux, ey - u * uy
+                        cov = _line_coverage(ti.sqrt(ex * ex + ey * ey), segs[s, 4])
+                        if cov > ti.f32(0.0):
+                            col = ti.Vector([segs[s, 5], segs[s, 6], segs[s, 7]], dt=ti.f32)
+                            c = c + (col - c) * cov
                 for ch in ti.static(range(3)):
                     img[py, px, ch] = ti.cast(ti.math.clamp(c[ch], ti.f32(0.0), ti.f32(255.0)) + ti.f32(0.5), ti.u8)
 
@@ -436,7 +441,7 @@ def _bin_tiles(x0, y0, x1, y1, width: int, height: int) -> tuple[np.ndarray, np.
 
 
 def force_segments(snap: Snapshot, view: View, colour: bool = False, max_width: float | None = None):
-    """(M, 8) float32 segment rows for the kernel and the line widths (pixels) by force.
+    """(rows, M): float32 segment rows for the kernel (layout in _kernel_draw), M of them.
 
     Width = max_width * min(F / view.force_scale, 1); max_width defaults to 0.8 of the mean
     disc radius in pixels (at least 1.5 px). Floor contacts (j = -1) go straight down to y = 0.
@@ -444,7 +449,7 @@ def force_segments(snap: Snapshot, view: View, colour: bool = False, max_width: 
     cam = view.camera
     c = snap.contacts
     if len(c) == 0 or snap.n_discs == 0:
-        return np.zeros((1, 8), np.float32), 0
+        return np.zeros((1, _SEG_COLUMNS), np.float32), 0
     fn = np.maximum(np.asarray(c.normal_force, dtype=np.float64), 0.0)
     keep = fn > 0
     order = np.argsort(fn[keep], kind="stable")  # strongest drawn last, on top
@@ -458,9 +463,15 @@ def force_segments(snap: Snapshot, view: View, colour: bool = False, max_width: 
     if max_width is None:
         max_width = max(1.5, 0.8 * float(np.mean(snap.radius)) * cam.scale)
     hw = 0.5 * max_width * np.minimum(fn / view.force_scale, 1.0)
-    rows = np.empty((len(fn), 8), np.float32)
-    rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4] = ax, ay, bx, by, hw
+    rows = np.empty((len(fn), _SEG_COLUMNS), np.float32)
+    ux, uy = bx - ax, by - ay
+    len2 = ux * ux + uy * uy
+    reach = np.maximum(hw, 0.5) + 0.5
+    rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4] = ax, ay, ux, uy, hw
     rows[:, 5:8] = _map(fn / view.force_scale, _CMAPS["force"]) if colour else FORCE_LINE
+    rows[:, 8] = np.where(len2 > 0, 1.0 / np.maximum(len2, 1e-30), 0.0)
+    rows[:, 9], rows[:, 10] = np.minimum(ax, bx) - reach, np.maximum(ax, bx) + reach
+    rows[:, 11], rows[:, 12] = np.minimum(ay, by) - reach, np.maximum(ay, by) + reach
     return rows, len(fn)
 
 
@@ -506,12 +517,10 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
         mean_r = 0.0
     if force_network:
         segs, m = force_segments(snapshot, view, colour=force_colour)
-        hw = segs[:m, 4] + 1
-        sx0, sx1 = np.minimum(segs[:m, 0], segs[:m, 2]) - hw, np.maximum(segs[:m, 0], segs[:m, 2]) + hw
-        sy0, sy1 = np.minimum(segs[:m, 1], segs[:m, 3]) - hw, np.maximum(segs[:m, 1], segs[:m, 3]) + hw
-        seg_start, seg_items = _bin_tiles(sx0, sy0, sx1, sy1, cam.width, cam.height)
+        seg_start, seg_items = _bin_tiles(segs[:m, 9], segs[:m, 11], segs[:m, 10], segs[:m, 12],
+                                          cam.width, cam.height)
     else:
-        segs = np.zeros((1, 8), np.float32)
+        segs = np.zeros((1, _SEG_COLUMNS), np.float32)
         seg_start, seg_items = _bin_tiles([], [], [], [], cam.width, cam.height)
 
     params = np.zeros(_N_PARAMS, np.float32)
@@ -673,25 +682,3 @@ def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
             w = max(1.5, 0.8 * float(np.mean(snap.radius)) * cam.scale) if snap.n_discs else 2
             yl = y + int(1.6 * fs)
             _fill(img, x_right - 3 * fs, yl - w / 2, x_right, yl + max(1, w / 2), FORCE_LINE)
-
-
-def frame_shape(view: View) -> tuple[int, int, int]:
-    return (view.camera.height, view.camera.width, 3)
-
-
-def replace_size(view: View, width: int, height: int | None = None) -> View:
-    """The same view at another image size (the world rectangle is refitted)."""
-    cam = view.camera
-    new = Camera.framing((cam.x0, cam.y0), (cam.x1, cam.y1), width, height, pad=0.0)
-    return dataclasses.replace(view, camera=new)
-
-
-# `tp.render` is this module's `render` function, but importing the submodule (as movie.py
-# does) makes the package attribute `taichi_pile.render` the module itself; a callable module
-# keeps `tp.render(snapshot, ...)` working in either order of imports.
-class _CallableModule(__import__("types").ModuleType):
-    def __call__(self, *args, **kwargs):
-        return render(*args, **kwargs)
-
-
-__import__("sys").modules[__name__].__class__ = _CallableModule

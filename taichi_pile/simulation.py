@@ -50,28 +50,61 @@ class Simulation:
             mode = "serial" if (self.arch == "cpu" and self.capacity <= num.parallel_above) else "parallel"
         self.kernel_mode = mode
         self.rotation = cfg.rotation
-        self.dt = cfg.dt
         self._n = 0
         self._steps = 0
         self._warned_c = False
 
+        self._structure = _structure(cfg, self.capacity, mode)
         self.errors = ErrorRecord()
         self.discs = DiscState(self.capacity)
         self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors)
         self.table = ContactTable(self.capacity, num.max_contacts)
         self.materials = Materials()
-        self.materials.set(DISC, cfg.material)
-        self.materials.set(FLOOR, cfg.floor_material)
         self.forces = ContactForces(self.materials, cfg.rotation)
-
         self._dt = ti.field(ti.f64, shape=())
-        self._dt[None] = cfg.dt
         self._gravity = ti.Vector.field(2, ti.f64, shape=())
-        self._gravity[None] = cfg.gravity
         self._coef = ti.field(ti.f64, shape=5)
-        self._coef.from_numpy(np.array(cfg.gear_coefficients))
         self._max_c = ti.field(ti.f64, shape=())
         self._max_c_disc = ti.field(ti.i32, shape=())
+        self._set_parameters(cfg)
+
+    def _set_parameters(self, cfg: Config) -> None:
+        self.cfg = cfg
+        self.dt = cfg.dt
+        self._dt[None] = cfg.dt
+        self._gravity[None] = cfg.gravity
+        self._coef.from_numpy(np.array(cfg.gear_coefficients))
+        self.materials.set(DISC, cfg.material)
+        self.materials.set(FLOOR, cfg.floor_material)
+        self.grid.skin[None] = cfg.numerics.skin
+
+    def reset(self, cfg: Config | None = None) -> "Simulation":
+        """Empty the world and take the run-time values of cfg (materials, dt, gravity, skin,
+        corrector) without recompiling. cfg must keep the structure: rotation, kernel mode,
+        capacities (compare Simulation.structure_of)."""
+        cfg = cfg if cfg is not None else self.cfg
+        want = _structure(cfg, self.capacity, self.kernel_mode)
+        if want != self._structure:
+            raise ValueError(f"reset: {want} differs from this simulation's {self._structure}; create a new Simulation")
+        self._set_parameters(cfg)
+        self._n = 0
+        self._steps = 0
+        self._warned_c = False
+        self._kernel_clear()
+        return self
+
+    @ti.kernel
+    def _kernel_clear(self):
+        self.discs.n[None] = 0
+        self.table.parity[None] = 0
+        for b, i in self.table.count:
+            self.table.count[b, i] = 0
+        self.errors.code[None] = 0
+        self.forces.max_overlap[None] = 0.0
+        self.forces.max_overlap_ratio[None] = 0.0
+        self._max_c[None] = 0.0
+        self.grid.active[None] = 0
+        self.grid.builds[None] = 0
 
     # ---- run-time parameters ---------------------------------------------------------------
     @property
@@ -121,8 +154,9 @@ class Simulation:
         """Add a disc and return its index (its stable id and drop order).
 
         mass defaults to the configured rule (cfg.deposition.mass, or density * pi R^2).
-        r2 is initialised from the disc's force at its initial state (gravity and the normal
-        forces of the contacts it starts in), so that free fall is exact from the first step.
+        r2 is initialised from the disc's force at its initial state (gravity and the forces
+        of the contacts it starts in, as new contacts), so that the motion is exact from the
+        first step (MODEL.md section 5).
         """
         if self._n >= self.capacity:
             raise CapacityError(
@@ -151,22 +185,25 @@ class Simulation:
         d.radius[i] = r
         d.mass[i] = m
         d.inertia[i] = 0.5 * m * r * r
-        # the normal forces of the contacts the disc starts in (tangential ones start at 0)
+        # the forces of the contacts the disc starts in, as new contacts (delta_t = 0)
         pos = ti.Vector([x, y])
         vel = ti.Vector([vx, vy])
         f = ti.Vector([0.0, 0.0])
+        tau = 0.0
         if r - y > 0.0:
-            fn, cap, gn = self.materials.normal(FLOOR, r - y, vy, m)
-            f[1] += fn
+            fc, ft = self._new_contact_force(FLOOR, r - y, ti.Vector([0.0, 1.0]), vel, m, m, r * omega, dt)
+            f += fc
+            tau += -r * ft
         for j in range(i):
             dj = pos - d.position(j)
             reach = r + d.radius[j]
             if dj.dot(dj) < reach * reach:
                 dist = ti.sqrt(dj.dot(dj))
-                nrm = dj / dist
-                m_eff = m * d.mass[j] / (m + d.mass[j])
-                fn, cap, gn = self.materials.normal(DISC, reach - dist, (vel - d.velocity(j, dt)).dot(nrm), m_eff)
-                f += fn * nrm
+                w_j = d.omega(j, dt) * d.radius[j] if ti.static(self.rotation) else 0.0
+                fc, ft = self._new_contact_force(DISC, reach - dist, dj / dist, vel - d.velocity(j, dt), m,
+                                                 d.mass[j], r * omega + w_j, dt)
+                f += fc
+                tau += -r * ft
         acc = self._gravity[None] + f / m
         g = ti.Matrix.zero(ti.f64, 5, 2)
         g[0, 0], g[0, 1] = x, y
@@ -176,10 +213,26 @@ class Simulation:
         p = ti.Matrix.zero(ti.f64, 5, 1)
         p[0, 0] = phi
         p[1, 0] = omega * dt
+        if ti.static(self.rotation):
+            p[2, 0] = 0.5 * dt * dt * tau / d.inertia[i]
         d.gear_phi[i] = p
         self.table.count[self.table.parity[None], i] = 0
         d.n[None] = i + 1
         self.grid.active[None] = 1  # the new disc needs neighbours
+
+    @ti.func
+    def _new_contact_force(self, p, delta_n, n, v_rel, m_i, m_j, spin, dt):
+        """Force on a disc from a contact that starts now; spin = R_i w_i + R_j w_j."""
+        mats = self.materials
+        t = ti.Vector([-n[1], n[0]])
+        m_eff = m_i * m_j / (m_i + m_j) if p == DISC else m_i
+        f_n, f_cap, gamma_n = mats.normal(p, delta_n, v_rel.dot(n), m_eff)
+        v_t = v_rel.dot(t)
+        if ti.static(self.rotation):
+            v_t -= spin
+        gamma_t = mats.gamma_t_of(p, ti.min(m_i, m_j))
+        f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, True, 0, 0.0, 0.0, dt)
+        return f_n * n + f_t * t, f_t
 
     # ---- the phases --------------------------------------------------------------------------
     @ti.func
@@ -355,6 +408,18 @@ class Simulation:
             **d,
         )
 
+    def contact_count(self) -> int:
+        """How many contacts (disc-disc and disc-floor) are live now; cheap."""
+        return int(self._kernel_contact_count()) if self._n else 0
+
+    @ti.kernel
+    def _kernel_contact_count(self) -> ti.i32:
+        total = 0
+        p = self.table.parity[None]
+        for i in range(self.discs.n[None]):
+            total += self.table.count[p, i]
+        return total
+
     def first_overlap(self, position, radius: float) -> int:
         """The index of a disc that a disc of `radius` at `position` would overlap, or -1."""
         if self._n == 0:
@@ -389,3 +454,10 @@ class Simulation:
                 e += 0.5 * self.discs.inertia[i] * w * w
         return e
 
+
+
+def _structure(cfg: Config, capacity: int, kernel_mode: str) -> dict:
+    """What the compiled kernels depend on: two Simulations with equal structure can share a
+    reset() instead of a recompilation."""
+    return {"capacity": capacity, "rotation": cfg.rotation, "kernel_mode": kernel_mode,
+            "max_contacts": cfg.numerics.max_contacts, "max_neighbours": cfg.numerics.max_neighbours}

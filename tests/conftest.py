@@ -1,4 +1,8 @@
-"""One Taichi runtime per test session (re-initialising recompiles every kernel)."""
+"""One Taichi runtime per test session, and small worlds that are reset instead of rebuilt
+(each new Simulation compiles its kernels; a reset one does not)."""
+
+import os
+import warnings
 
 import pytest
 
@@ -7,5 +11,35 @@ import taichi_pile as tp
 
 @pytest.fixture(scope="session", autouse=True)
 def taichi_runtime(tmp_path_factory):
-    return tp.init(arch="cpu", precision="f64",
-                   offline_cache_dir=str(tmp_path_factory.mktemp("ti_cache")))
+    # a persistent kernel cache makes re-runs fast; a fresh checkout compiles once
+    cache = os.environ.get("TAICHI_PILE_CACHE") or str(tmp_path_factory.mktemp("ti_cache"))
+    return tp.init(arch="cpu", precision="f64", offline_cache_dir=cache)
+
+
+@pytest.fixture(scope="session")
+def _sim_pool():
+    return {}
+
+
+@pytest.fixture
+def make_sim(_sim_pool):
+    """make_sim(cfg, capacity=8): an empty Simulation for cfg, reusing compiled kernels."""
+
+    def make(cfg=None, capacity=8):
+        cfg = cfg if cfg is not None else tp.Config()
+        key = (capacity, cfg.rotation, cfg.numerics.kernel_mode, cfg.numerics.max_contacts,
+               cfg.numerics.max_neighbours)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            if key in _sim_pool:
+                return _sim_pool[key].reset(cfg)
+            sim = tp.Simulation(cfg, capacity=capacity)
+            _sim_pool[key] = sim
+            return sim
+
+    return make
+
+
+def config(**changes):
+    """tp.Config() with nested changes, for tests."""
+    return tp.Config().replace(**changes)

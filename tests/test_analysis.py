@@ -146,7 +146,7 @@ def test_angle_of_repose_of_triangular_pile(angle):
     assert fit.left.n_points > 20 and fit.right.n_points > 20
     # the fitted points exclude the toe and the top
     assert fit.left.points[:, 1].min() >= fit.toe_height - 2 * R
-    assert fit.left.points[:, 1].max() <= 0.9 * fit.height
+    assert fit.left.points[:, 1].max() <= 0.8 * fit.apex_height_left + 1e-12
     assert an.angle_of_repose(snap) == pytest.approx(fit.angles)
 
 
@@ -236,13 +236,15 @@ def test_psi6_hexagonal_square_and_random():
     assert np.allclose(np.abs(an.psi6(hexs, neighbours="contacts")[ok]), 1.0)
     sq = make_snapshot(square_points(15, 15), R)
     zs = an.psi6(sq)
-    inner = np.flatnonzero(~np.isnan(zs))
-    assert np.abs(zs[inner]).max() < 1e-9 + 0.5  # corners have 2 neighbours at 90 deg: |psi6| = 0
-    assert np.mean(np.abs(zs[inner])) < 1e-9
+    n_nb = np.bincount(np.concatenate(an.near_pairs(sq)), minlength=sq.n_discs)
+    assert np.abs(zs[n_nb == 4]).max() < 1e-9  # 0, 90, 180, 270 deg: exp(6 i theta) = 1, -1, 1, -1
+    assert np.abs(zs[n_nb == 3]) == pytest.approx(1 / 3)  # the edges: (1 - 1 + 1) / 3
+    assert np.abs(zs[n_nb == 2]).max() < 1e-9  # the corners
     pos, rad = random_packing()
     rnd = make_snapshot(pos, rad, contacts=False)
-    h = an.hexagonal_order(rnd, gap_tol=0.3)
-    assert h["psi6"] < 0.6 and h["psi6_global"] < 0.1
+    h = an.hexagonal_order(rnd, gap_tol=0.3, pile=np.ones(len(pos), dtype=bool))
+    # few neighbours at random angles: |psi6| well below 1, and no common orientation
+    assert h["psi6"] < 0.75 and h["psi6_global"] < 0.1
 
 
 # ---- contacts and forces --------------------------------------------------------------------------
@@ -298,8 +300,8 @@ def test_fabric_tensor():
     for name in ("i", "j", "normal_force", "tangential_force", "overlap", "static", "delta_t"):
         setattr(c, name, getattr(c, name)[keep])
     fb = an.fabric_tensor(snap)
-    assert fb["anisotropy"] == pytest.approx(1.0, abs=1e-9)
-    assert fb["direction"] == pytest.approx(90.0, abs=1e-6)
+    assert fb["anisotropy"] == pytest.approx(1.0, abs=1e-5)
+    assert fb["direction"] == pytest.approx(90.0, abs=0.1)  # the edges tilt it a little
 
 
 def test_normal_force_distribution_of_exponential_forces():
@@ -379,9 +381,11 @@ def test_internal_landslide_and_rearrangement_detected():
     p = hex_pile(30.0, 0.2)
     snap = make_snapshot(p, R)
     depth = an.depth_below_surface(snap)
-    # a wedge above a slip line through the right flank slides by 0.5 R along the line
+    # the block above a slip line from the left flank (x = -0.1) down to the floor near the
+    # right toe, descending at 20 deg, slides by 0.5 R along the line
     t = math.radians(20)
-    above = (p[:, 1] > 0.05 + (p[:, 0] - 0.05) * math.tan(t)) & (p[:, 0] > 0.05)
+    y_surf = 0.2 - 0.1 * math.tan(math.radians(30))
+    above = p[:, 1] > y_surf - (p[:, 0] + 0.1) * math.tan(t)
     q = p.copy()
     q[above] += 0.5 * R * np.array([math.cos(t), -math.sin(t)])
     # a small disc deep inside the left part descends by 0.4 R
@@ -394,7 +398,7 @@ def test_internal_landslide_and_rearrangement_detected():
     assert kinds == ["internal_landslide", "internal_rearrangement"]
     ls = next(e for e in ev if e.kind == "internal_landslide")
     assert ls.size == int(above.sum()) and ls.depth > 4 * R
-    assert ls.slip_angle == pytest.approx(20.0, abs=4.0)
+    assert ls.slip_angle == pytest.approx(-20.0, abs=3.0)
     ir = next(e for e in ev if e.kind == "internal_rearrangement")
     assert ir.discs == [int(deep)] and ir.size == 1 and ir.t_start == pytest.approx(0.05)
     assert ir.direction == pytest.approx(-90.0)

@@ -1,0 +1,115 @@
+"""The paper's comparison of a monodisperse and a polydisperse pile (Figures 3 and 5).
+
+    python examples/compare_mono_poly.py                  # 600 discs each, as in the paper
+    python examples/compare_mono_poly.py --n-discs 150    # a quick look (about a minute)
+
+Runs both depositions (skipped when the run directory is complete already), then writes into
+--out: compare_piles.png (Figure 3: the two piles with the fitted angles of repose),
+compare_forces.png (Figure 5: the two force networks), compare_measures.png (rose diagram of
+contact orientations, normal-force distribution, coordination distribution of each) and
+compare.json (every number of both), and prints the table of both side by side.
+The monodisperse discs have the polydisperse range's mean diameter (0.0325 m), so both piles
+hold the same mass in about the same area.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+import taichi_pile as tp
+from taichi_pile import analysis as an
+
+
+def run_or_load(cfg, path: Path):
+    try:
+        return tp.load_run(path)
+    except tp.RunError:
+        if (path / "manifest.json").exists():  # an interrupted run: start again
+            import shutil
+
+            shutil.rmtree(path)
+        return tp.deposit(cfg, out=path, progress=True)
+
+
+def _n(v, digits=1) -> str:
+    return "nan" if v is None else f"{v:.{digits}f}"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n-discs", type=int, default=600)
+    ap.add_argument("--out", default="runs/compare_mono_poly")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--mu-s", type=float, default=0.5)
+    ap.add_argument("--mu-d", type=float, default=0.4)
+    ap.add_argument("--no-events", action="store_true", help="skip the event detection over the frames")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    base = tp.Config().replace(seed=args.seed, material={"mu_s": args.mu_s, "mu_d": args.mu_d},
+                               deposition={"n_discs": args.n_discs}, output={"movie": False})
+    cfgs = {
+        "monodisperse": base.replace(deposition={"diameters": {"distribution": "mono", "value": 0.0325}}),
+        "polydisperse": base.replace(deposition={"diameters": {"distribution": "uniform", "min": 0.015, "max": 0.05}}),
+    }
+    runs = {name: run_or_load(cfg, out / name) for name, cfg in cfgs.items()}
+    results = {name: an.analyze_run(run, events=not args.no_events) for name, run in runs.items()}
+    for name, res in results.items():
+        res["run"] = name
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "compare.json").write_text(json.dumps(results, indent=2) + "\n")
+    print(an.format_table(list(results.values())))
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from taichi_pile import plots
+
+    finals = {name: run.final for name, run in runs.items()}
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
+    for ax, (name, snap) in zip(axes, finals.items()):
+        an.plot_angle_fit(snap, ax, title=f"({'ab'[list(finals).index(name)]}) {name}")
+    fig.suptitle("Figure 3: the piles (dark: surface discs) and their angles of repose")
+    fig.tight_layout()
+    fig.savefig(out / "compare_piles.png", dpi=130)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
+    for ax, (name, snap) in zip(axes, finals.items()):
+        plots.plot_force_network(snap, ax=ax, title=f"({'ab'[list(finals).index(name)]}) {name}")
+    fig.suptitle("Figure 5: force networks (line width ~ normal force)")
+    fig.tight_layout()
+    fig.savefig(out / "compare_forces.png", dpi=130)
+    plt.close(fig)
+
+    fig = plt.figure(figsize=(14, 9))
+    for k, (name, res) in enumerate(results.items()):
+        f = res["final"]
+        ax = fig.add_subplot(2, 3, 3 * k + 1, projection="polar")
+        an.plot_rose(f["orientation"], ax, color=f"C{k}")
+        ax.set_title(f"{name}: contact orientations", fontsize=10)
+        ax = fig.add_subplot(2, 3, 3 * k + 2)
+        an.plot_force_distribution(f["normal_force"], ax, label=name)
+        ax.set_title(f"{name}: normal forces", fontsize=10)
+        ax = fig.add_subplot(2, 3, 3 * k + 3)
+        dist = {int(z): n for z, n in f["coordination"]["distribution"].items()}
+        zs = np.arange(0, max(dist) + 1)
+        ax.bar(zs, [dist.get(int(z), 0) / sum(dist.values()) for z in zs], color=f"C{k}")
+        ax.set_xlabel("contacts per disc (floor apart)")
+        ax.set_ylabel("fraction of discs")
+        ax.set_title(f"{name}: angle {_n(f['angle_left'])} / {_n(f['angle_right'])} deg, packing "
+                     f"{_n(f['packing_fraction'], 3)}, psi6 {_n(f['psi6'], 2)}, "
+                     f"z {_n(f['coordination']['mean'], 2)}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "compare_measures.png", dpi=120)
+    plt.close(fig)
+    print(f"figures and compare.json in {out}")
+
+
+if __name__ == "__main__":
+    main()
