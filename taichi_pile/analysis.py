@@ -774,7 +774,10 @@ class EventParams:
     avalanche_surface_fraction: float = 0.5
     rearrangement_max_size: int = 2  # at most this many discs below the surface, descending
     crater_radius: float = 3.0  # groups within this many d of an impact are a crater ...
-    crater_min_size: int = 2  # ... when they have at least this many discs
+    crater_min_size: int = 2  # ... when they have at least this many discs ...
+    crater_fraction: float = 0.5  # ... and at least this fraction of them lies within crater_radius
+    # (a large group that an impact set going, most of it far from the impact, is classified as
+    # a landslide or avalanche, not a crater)
     landing_frames: int = 1  # a disc is a candidate once it has been in the pile this many frames
     link_gap: float = 0.25  # moving discs closer than link_gap * (R_i + R_j) form one group
     merge: bool = True  # an event going on over consecutive frame pairs is one event
@@ -837,9 +840,10 @@ def detect_events(frames: Sequence[Snapshot], params: EventParams | None = None,
     has just landed and still bounces, are not candidates. A disc moved if its displacement
     exceeds move * R. Moving discs closer than link_gap * (R_i + R_j) (in frame a) form a group.
     A group is, in this order:
-      crater               >= crater_min_size discs within crater_radius of an impact (a
-                           disc that joined the pile between a and b; only its landing point
-                           is used, it is not counted in the size);
+      crater               >= crater_min_size discs, at least crater_fraction of them within
+                           crater_radius of an impact (a disc that joined the pile between a
+                           and b; only its landing point is used, it is not counted in the
+                           size); a group mostly far from the impact goes on to the next classes;
       internal_landslide   >= landslide_min_size discs, reaching deeper than landslide_depth
                            below the surface, moving coherently;
       surface_avalanche    >= avalanche_min_size discs, mostly surface discs, moving down;
@@ -893,8 +897,11 @@ def detect_events(frames: Sequence[Snapshot], params: EventParams | None = None,
             dmax, dmean = float(depth[g].max()), float(depth[g].mean())
             surf_frac = float(at_surface[g].mean())
             kind = "other"
-            if len(g) >= P.crater_min_size and len(impacts) and np.min(np.hypot(*(a.position[g][:, None, :] - impacts[None, :, :]).transpose(2, 0, 1))) \
-                    <= P.crater_radius * d_mean:
+            near = np.zeros(len(g), dtype=bool)
+            if len(impacts):
+                gap = np.hypot(*(a.position[g][:, None, :] - impacts[None, :, :]).transpose(2, 0, 1))
+                near = gap.min(axis=1) <= P.crater_radius * d_mean
+            if len(g) >= P.crater_min_size and near.any() and near.mean() >= P.crater_fraction:
                 kind = "crater"
             elif len(g) >= P.landslide_min_size and dmax > P.landslide_depth * d_mean and coh >= P.coherence:
                 kind = "internal_landslide"

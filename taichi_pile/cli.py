@@ -118,10 +118,9 @@ def cmd_analyze(args) -> int:
     from . import analysis
 
     run = tp.load_run(args.run_dir)
-    results = analysis.analyze_run(run)
-    analysis.write_report(run, results)
-    print(analysis.format_table(results))
-    print(f"\nwrote {run.path / 'analysis.json'} and figures in {run.path}")
+    report = analysis.write_analysis(run)
+    print(analysis.format_table(report["results"]))
+    print("\nwrote " + ", ".join(str(f) for f in report["files"]))
     return 0
 
 
@@ -201,13 +200,14 @@ def main(argv: list[str] | None = None) -> int:
     from .config import ConfigError, StabilityWarning
     from .errors import SimulationError
     from .snapshots import RunError
+    from .sweep import SweepError
 
     args = build_parser().parse_args(argv)
     warnings.simplefilter("default", StabilityWarning)
     warnings.formatwarning = lambda msg, cat, *a, **k: f"taichi-pile: warning: {msg}\n"
     try:
         return args.func(args)
-    except (ConfigError, RunError, SimulationError) as exc:
+    except (ConfigError, RunError, SimulationError, SweepError) as exc:
         return _error(str(exc))
     except (ValueError, OSError) as exc:
         return _error(str(exc))

@@ -203,7 +203,8 @@ def run_point(base: dict[str, Any], params: dict[str, Any], seed: int, run_dir: 
         write_json_atomic(apath, res)
     if math.isnan(wall):
         try:
-            wall = float(run.summary.get("wall_time", math.nan))
+            summ = run.summary or {}
+            wall = float(summ.get("wall_time_s", summ.get("wall_time", math.nan)))
         except Exception:  # noqa: BLE001
             pass
     return {**params, **result_row(res), "seed": int(seed), "run": str(run_dir), "status": status,

@@ -1,0 +1,168 @@
+"""Engine invariants: the neighbour search against brute force, contact history across
+rebuilds, capacities that raise, Newton's third law, the run-time stability check, and the
+two kernel modes agreeing."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import taichi_pile as tp
+from conftest import config
+from taichi_pile.benchmark import settling_block
+
+M, G, K = 0.05, 9.81, 1e5
+
+
+def brute_force_pairs(position, radius, skin):
+    d = np.linalg.norm(position[:, None, :] - position[None, :, :], axis=2)
+    reach = radius[:, None] + radius[None, :] + skin
+    i, j = np.nonzero(np.triu(d < reach, k=1))
+    return set(zip(i.tolist(), j.tolist()))
+
+
+def random_discs(sim, n, rng, box=1.0, speed=0.0):
+    """n polydisperse discs at random, not overlapping (rejection sampling)."""
+    pos, rad = np.zeros((0, 2)), np.zeros(0)
+    while len(rad) < n:
+        p, r = rng.uniform(0, box, 2) + (0, 0.2), rng.uniform(0.0075, 0.025)
+        if np.all(np.linalg.norm(pos - p, axis=1) > rad + r):
+            pos, rad = np.vstack([pos, p]), np.append(rad, r)
+            sim.add_disc(p, r, velocity=rng.normal(0, speed, 2))
+
+
+def test_neighbour_search_matches_brute_force_as_discs_move(make_sim):
+    rng = np.random.default_rng(7)
+    cfg = config(gravity=(0.0, 0.0), material=dict(restitution=1.0, mu_s=0.0, mu_d=0.0))
+    sim = make_sim(cfg, capacity=512)
+    random_discs(sim, 400, rng, speed=0.1)
+    skin = cfg.numerics.skin
+    boxes = []
+    for _ in range(3):
+        sim.rebuild_neighbours()
+        s = sim.snapshot()
+        got = set(map(tuple, sim.neighbour_pairs().tolist()))
+        assert got == brute_force_pairs(s.position, s.radius, skin)
+        assert len(got) > 50  # the case is not trivially empty
+        boxes.append([*sim.grid.lo[None].to_numpy(), *sim.grid.hi[None].to_numpy()])
+        sim.advance(10000)  # 0.1 s at 0.1 m/s: the box grows and the discs rearrange
+    assert sim.neighbour_builds > 10
+    assert np.abs(np.diff(boxes, axis=0)).min(axis=1).max() > 1e-3  # the grid bounds moved
+
+
+def test_neighbour_search_with_hashed_cells_matches_brute_force(make_sim):
+    """A disc far away makes the box need more cells than the capacity: cells are hashed."""
+    rng = np.random.default_rng(3)
+    sim = make_sim(config(gravity=(0.0, 0.0)), capacity=512)
+    random_discs(sim, 300, rng)
+    sim.add_disc((2.0e4, 5.0e3), 0.02)
+    sim.rebuild_neighbours()
+    assert sim.grid.hashed[None] == 1
+    s = sim.snapshot()
+    got = set(map(tuple, sim.neighbour_pairs().tolist()))
+    assert got == brute_force_pairs(s.position, s.radius, sim.cfg.numerics.skin)
+
+
+def three_disc_stack(sim, r=0.02, gap=0.002):
+    """Two discs on the floor, one resting on both."""
+    sim.add_disc((-(r + gap / 2), r - M * G / K), r)
+    sim.add_disc((r + gap / 2, r - M * G / K), r)
+    sim.add_disc((0.0, r + math.sqrt((2 * r) ** 2 - (r + gap / 2) ** 2)), r)
+
+
+def test_contact_history_survives_neighbour_rebuilds(make_sim):
+    th = math.radians(5.0)
+    sim = make_sim(config(gravity=(G * math.sin(th), -G * math.cos(th))))
+    three_disc_stack(sim)
+    sim.advance(30000)  # settle: static contacts with a tangential spring loaded by the tilt
+    before = sim.snapshot().contacts
+    record = lambda c: {(a, b): (d, s) for a, b, d, s in zip(c.i, c.j, c.delta_t, c.static)}
+    r0 = record(before)
+    assert {(0, 2), (1, 2)} <= set(r0) and all(s for _, s in r0.values())
+    assert min(abs(r0[(0, 2)][0]), abs(r0[(1, 2)][0])) > 1e-8  # delta_t is loaded
+    builds = sim.neighbour_builds
+    for _ in range(300):
+        sim.rebuild_neighbours()
+        sim.advance(1)
+    assert sim.neighbour_builds >= builds + 300
+    r1 = record(sim.snapshot().contacts)
+    assert set(r1) == set(r0)
+    for key, (d0, _) in r0.items():
+        assert r1[key][1], f"contact {key} lost its static mode"
+        assert r1[key][0] == pytest.approx(d0, rel=1e-3), f"contact {key} lost its delta_t"
+
+
+def test_a_full_contact_table_raises_and_names_the_setting(make_sim):
+    sim = make_sim(config(numerics=dict(max_contacts=2)))
+    r = 0.02
+    sim.add_disc((0.0, r), r)
+    for degrees in (50, 130):  # two discs pressed onto disc 0: it owns 3 contacts with the floor
+        a = math.radians(degrees)
+        sim.add_disc((2 * r * math.cos(a), r + (2 * r - 1e-4) * math.sin(a)), r)
+    with pytest.raises(tp.CapacityError, match="numerics.max_contacts") as err:
+        sim.advance(1)
+    assert "disc 0" in str(err.value)
+
+
+def test_a_full_neighbour_list_raises_and_names_the_setting(make_sim):
+    sim = make_sim(config(numerics=dict(max_neighbours=2)))
+    sim.add_disc((0.0, 0.5), 0.02)
+    for k in range(3):  # three discs within the skin of disc 0
+        a = 2 * math.pi * k / 3
+        sim.add_disc((0.0411 * math.cos(a), 0.5 + 0.0411 * math.sin(a)), 0.02)
+    with pytest.raises(tp.CapacityError, match="numerics.max_neighbours"):
+        sim.advance(1)
+
+
+def settled_block(sim, n, steps=60000):
+    for x, y, r in zip(*settling_block(n)):
+        sim.add_disc((x, y), r)
+    sim.advance(steps)
+    return sim.snapshot()
+
+
+def test_newtons_third_law_on_a_random_packed_pile(make_sim):
+    sim = make_sim(config(), capacity=256)
+    s = settled_block(sim, 200)
+    c = s.contacts
+    assert (c.j >= 0).sum() > 150  # a real packing
+    floor = c.j < 0
+    # on the floor n = (0, 1) and t = (-1, 0): the force on the disc is (-F_t, F_n)
+    floor_total = np.array([-c.tangential_force[floor].sum(), c.normal_force[floor].sum()])
+    total = s.force.sum(axis=0)  # all contact forces: the disc-disc ones cancel pairwise
+    scale = np.abs(s.force).sum()
+    assert np.abs(total - floor_total).max() <= 1e-12 * scale
+
+
+def test_the_run_stops_when_a_disc_becomes_unstable(make_sim):
+    """gamma_t = 260 with rotation: one static contact has C = 0.16 (accepted, warned),
+    two have 0.33 > 0.30: the run stops and names the disc and the remedy."""
+    cfg = config(rotation=True, material=dict(gamma_t=260.0))
+    sim = make_sim(cfg)
+    r = 0.02
+    sim.add_disc((0.0, r - 2 * M * G / K), r)
+    sim.add_disc((0.0, 3 * r - 2 * M * G / K - M * G / K), r)
+    with pytest.raises(tp.StabilityError, match=r"disc 0 .*C = 0\.3\d.*smaller dt"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            sim.advance(100)
+
+
+def test_one_contact_above_the_warning_level_warns(make_sim):
+    sim = make_sim(config(rotation=True, material=dict(gamma_t=260.0)))
+    sim.add_disc((0.0, 0.02 - M * G / K), 0.02)
+    with pytest.warns(RuntimeWarning, match="stability index C = 0.1[5-9]"):
+        sim.advance(100)
+
+
+def test_serial_and_parallel_kernels_agree(make_sim):
+    n = 100
+    snaps = []
+    for mode in ("serial", "parallel"):
+        sim = make_sim(config(numerics=dict(kernel_mode=mode)), capacity=128)
+        assert sim.kernel_mode == mode
+        snaps.append(settled_block(sim, n, steps=20000))
+    a, b = snaps
+    assert np.abs(a.position - b.position).max() < 1e-9
+    assert len(a.contacts) == len(b.contacts) > n / 2
