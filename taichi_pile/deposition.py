@@ -28,9 +28,10 @@ _BLOCKED_RETRY = 20
 def release_plan(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """The diameters and horizontal offsets of the discs in drop order (seeded)."""
     dep = cfg.deposition
-    rng = np.random.default_rng(cfg.seed)
-    diameters = np.asarray(dep.diameters.sample(dep.n_discs, rng), dtype=float)
-    offsets = rng.uniform(-dep.jitter, dep.jitter, size=dep.n_discs) if dep.jitter > 0 else np.zeros(dep.n_discs)
+    # one stream each, so that disc k does not depend on how many discs follow it
+    sizes, jitter = (np.random.default_rng([cfg.seed, k]) for k in (0, 1))
+    diameters = np.asarray(dep.diameters.sample(dep.n_discs, sizes), dtype=float)
+    offsets = jitter.uniform(-dep.jitter, dep.jitter, size=dep.n_discs)
     return diameters, offsets
 
 

@@ -419,6 +419,27 @@ def test_crater_at_impact():
     assert sum(e.size for e in ev) == len(top)
 
 
+def test_landslide_set_going_by_an_impact_is_not_a_crater():
+    # the block above a slip line slides while a disc lands on its top: most of the moving
+    # group is far from the impact, so it is a landslide (a crater is local to the impact)
+    p = hex_pile(30.0, 0.2)
+    t = math.radians(20)
+    y_surf = 0.2 - 0.1 * math.tan(math.radians(30))
+    above = p[:, 1] > y_surf - (p[:, 0] + 0.1) * math.tan(t)
+    q = p.copy()
+    q[above] += 0.5 * R * np.array([math.cos(t), -math.sin(t)])
+    top = p[:, 1].max()
+    frames = [make_snapshot(np.vstack([p, [[0.0, 0.6]]]), R, 0.0),
+              make_snapshot(np.vstack([p, [[0.0, 0.5]]]), R, 0.05),
+              make_snapshot(np.vstack([q, [[0.0, top + 2 * R - 0.5 * R]]]), R, 0.10)]
+    ev = an.detect_events(frames)
+    assert [e.kind for e in ev] == ["internal_landslide"]
+    assert ev[0].size == int(above.sum())
+    # with every group near an impact called a crater (the old rule), it was one
+    ev = an.detect_events(frames, crater_fraction=0.0)
+    assert [e.kind for e in ev] == ["crater"]
+
+
 def test_events_merge_over_consecutive_frames():
     p = hex_pile(30.0, 0.15)
     snap = make_snapshot(p, R)
