@@ -503,7 +503,7 @@ def time_step_report(cfg: Config) -> TimeStepReport:
 
 
 def check_time_step(cfg: Config) -> TimeStepReport:
-    """Refuse a dt that is unstable or unresolved for one contact; warn on the worst case."""
+    """Refuse a dt that is unstable or unresolved for one contact (at validation)."""
     rep = time_step_report(cfg)
     if rep.steps_per_collision < MIN_STEPS_PER_COLLISION or rep.c_single > C_REFUSE:
         why = (
@@ -516,6 +516,14 @@ def check_time_step(cfg: Config) -> TimeStepReport:
             f"dt = {cfg.dt:g} s is refused: {why}; the shortest collision time is "
             f"{rep.collision_time:.4e} s and the largest dt allowed is {rep.dt_max:.3e} s",
         )
+    return rep
+
+
+def warn_worst_case(cfg: Config) -> TimeStepReport:
+    """Warn (not refuse) when the worst case of the size distribution could pass C = 0.30:
+    the largest disc surrounded by the smallest, all contacts static. Called when a
+    Simulation is created, so that it speaks of the configuration actually run."""
+    rep = time_step_report(cfg)
     if rep.c_worst > C_REFUSE:
         warnings.warn(
             f"dt = {cfg.dt:g} s: the largest disc surrounded by {rep.worst_contacts} of the "

@@ -18,7 +18,7 @@ import numpy as np
 import taichi as ti
 
 from . import runtime
-from .config import C_REFUSE, C_WARN, Config
+from .config import C_REFUSE, C_WARN, Config, warn_worst_case
 from .contacts import ContactTable
 from .errors import (ERR_CONTACT_OVERFLOW, ERR_NEIGHBOUR_OVERFLOW, ERR_NON_FINITE, ERR_STABILITY,
                      CapacityError, ErrorRecord, SimulationError, StabilityError)
@@ -41,6 +41,7 @@ class Simulation:
     def __init__(self, cfg: Config | None = None, capacity: int | None = None):
         self.cfg = cfg = cfg if cfg is not None else Config()
         self.arch = runtime.ensure_init(cfg.arch)
+        warn_worst_case(cfg)
         self.capacity = int(capacity or cfg.deposition.n_discs)
         if self.capacity < 1:
             raise ValueError(f"capacity: must be >= 1, got {capacity}")
@@ -173,6 +174,13 @@ class Simulation:
         if not all(math.isfinite(v) for v in (x, y, vx, vy, omega, angle)):
             raise ValueError("position, velocity, omega and angle must be finite numbers")
         i = self._n
+        if i:
+            ratio = float(self._kernel_deepest_overlap(x, y, float(radius)))
+            if ratio > 0.05:
+                warnings.warn(
+                    f"disc {i} is added overlapping another disc by {100 * ratio:.0f}% of the "
+                    f"smaller radius: the contact starts with a large repulsive force",
+                    RuntimeWarning, stacklevel=2)
         self._kernel_add(i, x, y, vx, vy, float(angle), float(omega), float(radius), m)
         self._n += 1
         return i
@@ -435,6 +443,16 @@ class Simulation:
             if d.dot(d) < reach * reach:
                 ti.atomic_max(hit, j)
         return hit
+
+    @ti.kernel
+    def _kernel_deepest_overlap(self, x: ti.f64, y: ti.f64, r: ti.f64) -> ti.f64:
+        """The largest overlap of a disc at (x, y) with the live discs, per smaller radius."""
+        deepest = 0.0
+        for j in range(self.discs.n[None]):
+            d = ti.Vector([x, y]) - self.discs.position(j)
+            overlap = r + self.discs.radius[j] - d.norm()
+            ti.atomic_max(deepest, overlap / ti.min(r, self.discs.radius[j]))
+        return deepest
 
     def kinetic_energy(self) -> float:
         """Total kinetic energy (J), translational plus rotational."""

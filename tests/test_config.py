@@ -6,7 +6,7 @@ import pytest
 
 import taichi_pile as tp
 from taichi_pile.config import (damping_ratio, rebound_clipped, rebound_unclipped,
-                                time_step_report)
+                                time_step_report, warn_worst_case)
 
 
 def test_defaults_are_the_papers_run():
@@ -78,7 +78,7 @@ def test_refused_time_step_names_dt_collision_time_and_the_largest_allowed():
 
 def test_worst_case_of_the_size_distribution_warns():
     with pytest.warns(tp.StabilityWarning, match="13 of the smallest"):
-        tp.Config().replace(seed=1)
+        warn_worst_case(tp.Config())
     rep = time_step_report(tp.Config())
     assert rep.collision_time == pytest.approx(1.5708e-3, rel=1e-4)
     assert rep.worst_contacts == 13 and rep.c_worst > 0.30 > rep.c_single
