@@ -119,7 +119,7 @@ def test_energy_is_conserved_over_100_bounces(make_sim):
     bounces = 0
     was_touching = False
     while bounces < 100:
-        sim.advance(50)
+        sim.advance(200)  # 1 ms: shorter than a contact (2.2 ms), so none is missed
         touching = sim.contact_count() > 0
         bounces += touching and not was_touching
         was_touching = touching
