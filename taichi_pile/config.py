@@ -435,13 +435,7 @@ class Config:
     @classmethod
     def from_toml(cls, path: str | Path) -> "Config":
         path = Path(path)
-        try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise ConfigError(f"{path}: no such configuration file") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+        data = read_toml(path, "configuration file", ConfigError)
         try:
             return cls.from_dict(data)
         except ConfigError as exc:
@@ -454,6 +448,17 @@ class Config:
 
             write_text_atomic(Path(path), text)
         return text
+
+
+def read_toml(path: Path, what: str, error: type[Exception]) -> dict[str, Any]:
+    """The tables of a TOML file; a missing or malformed file raises `error` naming it."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML ({exc})") from None
 
 
 # --------------------------------------------------------------------------------------------

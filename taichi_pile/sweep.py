@@ -44,13 +44,12 @@ import os
 import re
 import shutil
 import sys
-import tomllib
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .config import Config, ConfigError, StabilityWarning
+from .config import Config, ConfigError, StabilityWarning, read_toml
 
 RESULT_COLUMNS = [
     "seed", "run", "status", "n_discs", "n_pile", "n_apart", "height", "angle_left", "angle_left_err",
@@ -85,13 +84,7 @@ def _fail(path, msg):
 def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
     """Read and validate a sweep file; every point's config is built (and validated) here."""
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise SweepError(f"{path}: no such sweep file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, "sweep file", SweepError)
     sw = data.get("sweep")
     if not isinstance(sw, dict):
         _fail(path, "needs a [sweep] table")
