@@ -204,7 +204,8 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     warnings.simplefilter("default", StabilityWarning)
-    warnings.formatwarning = lambda msg, cat, *a, **k: f"taichi-pile: warning: {msg}\n"
+    # a warning starts a line of its own, also in the middle of a progress bar
+    warnings.formatwarning = lambda msg, cat, *a, **k: f"\ntaichi-pile: warning: {msg}\n"
     try:
         return args.func(args)
     except (ConfigError, RunError, SimulationError, SweepError) as exc:

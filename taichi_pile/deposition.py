@@ -44,7 +44,9 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     """Run the deposition of cfg and return the Run written to `out`.
 
     out must not hold a run already. progress: a progress bar on stderr (simulated time, discs
-    released, steps/s, ETA). The returned Run is the same object tp.load_run(out) gives.
+    released, steps/s, ETA). simulation: an empty Simulation to run in instead of a new one
+    (its kernels are compiled already: `sim.reset(cfg)` between runs of one process).
+    The returned Run is the same object tp.load_run(out) gives.
     """
     from . import runtime
     from .simulation import Simulation
@@ -53,6 +55,9 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     dep, dt = cfg.deposition, cfg.dt
     diameters, offsets = release_plan(cfg)
     sim = simulation if simulation is not None else Simulation(cfg)
+    if sim.n_discs or sim.capacity < dep.n_discs or sim.cfg != cfg:
+        raise ValueError("simulation: must be empty, hold n_discs discs and run this cfg "
+                         "(pass simulation.reset(cfg))")
     import taichi as ti
 
     writer = RunWriter(out, manifest={
@@ -80,8 +85,6 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     released = 0
     last_release = 0
     settled = False
-    step = sim.step_count
-
     blocked_since = None
     stopped_early = None
 
@@ -148,8 +151,7 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     bar.close(f"t = {sim.time:7.2f} s  discs {released}/{dep.n_discs}")
 
     final = sim.snapshot()
-    if sim.step_count % snap_every != 0 or not writer.manifest["frames"] or \
-            writer.manifest["frames"][-1]["time"] != final.time:
+    if writer.manifest["frames"][-1]["time"] != final.time:  # the last frame is the final state
         writer.add_frame(final)
     from .analysis import discs_apart_from_pile
 

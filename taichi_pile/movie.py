@@ -21,7 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from .render import RenderError, View, _check_force_network, check_colour_by, render
-from .snapshots import Run, Snapshot
+from .snapshots import Run, Snapshot, publish
 
 MOVIE_FORMATS = (".mp4", ".gif")
 STILL_FORMATS = (".png",)
@@ -189,7 +189,7 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
         gen = None
         if tmp.stat().st_size == 0:
             raise MovieError(f"path: ffmpeg wrote nothing to {path}")
-        os.replace(tmp, path)
+        publish(tmp, path)
     except OSError as exc:
         raise MovieError(f"path: writing {path} failed ({exc})") from None
     finally:
@@ -251,7 +251,7 @@ def write_png(img: np.ndarray, path) -> Path:
     tmp = _temporary_next_to(path)
     try:
         iio.imwrite(tmp, np.asarray(img), extension=".png")
-        os.replace(tmp, path)
+        publish(tmp, path)
     except OSError as exc:
         raise MovieError(f"path: writing {path} failed ({exc})") from None
     finally:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .snapshots import Snapshot
+from .snapshots import Snapshot, publish
 
 FIGURE_FORMATS = (".png", ".pdf", ".svg")
 
@@ -147,7 +147,7 @@ def save_figure(fig, path, dpi: int = 200) -> Path:
         raise PlotError(f"path: cannot write {path} ({exc.strerror or exc})") from None
     try:
         fig.savefig(tmp, dpi=dpi, format=ext[1:])
-        os.replace(tmp, path)
+        publish(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -120,6 +120,15 @@ class Snapshot:
 # ---- atomic files -------------------------------------------------------------------------
 
 
+def publish(tmp: str | Path, path: str | Path) -> None:
+    """Rename a finished temporary file onto `path`, with the permissions a new file gets
+    (mkstemp makes its files private to the owner)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
+
+
 def _atomic(path: Path, write, binary: bool) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
@@ -128,7 +137,7 @@ def _atomic(path: Path, write, binary: bool) -> None:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        publish(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

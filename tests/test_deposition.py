@@ -2,6 +2,7 @@
 pile with no disc lost."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -38,6 +39,10 @@ def test_the_run_directory_is_complete_and_reads_back(small_run):
     assert again.final.position.dtype == np.float64  # the final state in full precision
     assert again.snapshots[3].position.dtype == np.float32  # display frames in single
     assert again.config == cfg
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("manifest.json", "final.npz", "summary.json", "frames/000000.npz"):
+        assert (run.path / name).stat().st_mode & 0o777 == 0o666 & ~umask  # not private
 
 
 def test_the_pile_settles_with_no_disc_lost(small_run):
