@@ -155,6 +155,8 @@ class ContactForces:
         rot_i = 0.0
         n_static_i = 0
         slot = 0
+        deepest = 0.0  # the largest overlap of i's contacts, and per smaller radius
+        deepest_ratio = 0.0
         # the floor y = 0
         delta_f = r_i - x_i[1]
         if delta_f > 0.0:
@@ -166,8 +168,8 @@ class ContactForces:
             rot_i += g_rot
             n_static_i += ti.cast(damping > 0.0, ti.i32)
             slot += 1
-            ti.atomic_max(self.max_overlap[None], delta_f)
-            ti.atomic_max(self.max_overlap_ratio[None], delta_f / r_i)
+            deepest = delta_f
+            deepest_ratio = delta_f / r_i
         # the pairs (i, j > i) of the neighbour list
         for q in range(grid.count(i)):
             j = grid.neighbour(i, q)
@@ -195,12 +197,16 @@ class ContactForces:
                 discs.static_damping[j] += damping / m_j + self._rotation_damping(g_rot, m_j)
                 discs.n_static[j] += ti.cast(damping > 0.0, ti.i32)
                 slot += 1
-                ti.atomic_max(self.max_overlap[None], reach - dist)
-                ti.atomic_max(self.max_overlap_ratio[None], (reach - dist) / ti.min(r_i, r_j))
+                deepest = ti.max(deepest, reach - dist)
+                deepest_ratio = ti.max(deepest_ratio, (reach - dist) / ti.min(r_i, r_j))
         if slot > table.max_contacts:
             errors.raise_(ERR_CONTACT_OVERFLOW, i, ti.cast(slot, ti.f64))
             slot = table.max_contacts
         table.count[new, i] = slot
+        if deepest > self.max_overlap[None]:
+            ti.atomic_max(self.max_overlap[None], deepest)
+        if deepest_ratio > self.max_overlap_ratio[None]:
+            ti.atomic_max(self.max_overlap_ratio[None], deepest_ratio)
         discs.force[i] += f_i
         if ti.static(self.rotation):
             discs.torque[i] += tau_i
