@@ -2,6 +2,8 @@
 
     python examples/compare_mono_poly.py                  # 600 discs each, as in the paper
     python examples/compare_mono_poly.py --n-discs 150    # a quick look (about a minute)
+    python examples/compare_mono_poly.py --runs runs/paper_monodisperse runs/paper_polydisperse \
+        --no-events --figure docs/figure3_5.png           # reuse two finished runs (seconds)
 
 Runs both depositions (skipped when the run directory is complete already), then writes into
 --out: compare_piles.png (Figure 3: the two piles with the fitted angles of repose),
@@ -9,7 +11,10 @@ compare_forces.png (Figure 5: the two force networks), compare_measures.png (ros
 contact orientations, normal-force distribution, coordination distribution of each) and
 compare.json (every number of both), and prints the table of both side by side.
 The monodisperse discs have the polydisperse range's mean diameter (0.0325 m), so both piles
-hold the same mass in about the same area.
+hold the same mass in about the same area. With --runs MONO POLY nothing is run: the two run
+directories given (e.g. examples/paper_monodisperse.toml, 0.03 m discs, and
+examples/paper_polydisperse.toml) are compared. --figure PATH also writes Figures 3 and 5
+together (top: the piles, bottom: their force networks) with taichi_pile.plots.
 """
 
 from __future__ import annotations
@@ -47,6 +52,8 @@ def main(argv=None):
     ap.add_argument("--mu-s", type=float, default=0.5)
     ap.add_argument("--mu-d", type=float, default=0.4)
     ap.add_argument("--no-events", action="store_true", help="skip the event detection over the frames")
+    ap.add_argument("--runs", nargs=2, metavar=("MONO", "POLY"), help="compare these finished run directories")
+    ap.add_argument("--figure", help="also write Figures 3 and 5 side by side (PNG/PDF/SVG) here")
     args = ap.parse_args(argv)
     out = Path(args.out)
     base = tp.Config().replace(seed=args.seed, material={"mu_s": args.mu_s, "mu_d": args.mu_d},
@@ -55,7 +62,10 @@ def main(argv=None):
         "monodisperse": base.replace(deposition={"diameters": {"distribution": "mono", "value": 0.0325}}),
         "polydisperse": base.replace(deposition={"diameters": {"distribution": "uniform", "min": 0.015, "max": 0.05}}),
     }
-    runs = {name: run_or_load(cfg, out / name) for name, cfg in cfgs.items()}
+    if args.runs:
+        runs = {name: tp.load_run(path) for name, path in zip(cfgs, args.runs)}
+    else:
+        runs = {name: run_or_load(cfg, out / name) for name, cfg in cfgs.items()}
     results = {name: an.analyze_run(run, events=not args.no_events) for name, run in runs.items()}
     for name, res in results.items():
         res["run"] = name
@@ -108,7 +118,46 @@ def main(argv=None):
     fig.tight_layout()
     fig.savefig(out / "compare_measures.png", dpi=120)
     plt.close(fig)
+    if args.figure:
+        write_figure3_5(runs, args.figure)
+        print(f"wrote {args.figure}")
     print(f"figures and compare.json in {out}")
+
+
+def write_figure3_5(runs, path, dpi=90):
+    """Figures 3 and 5 together: the piles coloured by drop order (top) and their force networks
+    (bottom), monodisperse left, polydisperse right, on the same scale."""
+    from matplotlib.figure import Figure
+
+    from taichi_pile import plots
+
+    finals = {name: run.final for name, run in runs.items()}
+    n_order = max(s.n_discs for s in finals.values())
+    fig = Figure(figsize=(13, 6.6), layout="constrained")
+    axes = fig.subplots(2, 2)
+    for k, (name, snap) in enumerate(finals.items()):
+        d = 2 * snap.radius.mean()
+        plots.plot_pile(snap, ax=axes[0, k], n_order=n_order, colorbar=False,
+                        title=f"({'ab'[k]}) {name}, {snap.n_discs} discs (d = {d * 100:.2f} cm mean)")
+        plots.plot_force_network(snap, ax=axes[1, k], max_linewidth=2.0,
+                                 title=f"({'ab'[k]}) {name}: force network (width ~ F_n)")
+    xs = [ax.get_xlim() for ax in axes.ravel()]
+    ys = [ax.get_ylim() for ax in axes.ravel()]
+    lim_x = (min(x[0] for x in xs), max(x[1] for x in xs))
+    lim_y = (min(y[0] for y in ys), max(y[1] for y in ys))
+    for ax in axes.ravel():
+        ax.set_xlim(*lim_x)
+        ax.set_ylim(*lim_y)
+    fig.suptitle("Figure 3 (top): the piles, coloured by drop order (dark first, viridis); "
+                 "Figure 5 (bottom): force networks")
+    plots.save_figure(fig, path, dpi=dpi)
+    if str(path).lower().endswith(".png"):
+        try:  # an adaptive 256-colour palette: a third of the size, no visible change
+            from PIL import Image
+
+            Image.open(path).convert("RGB").quantize(colors=256, dither=Image.Dither.NONE).save(path, optimize=True)
+        except ImportError:
+            pass
 
 
 if __name__ == "__main__":

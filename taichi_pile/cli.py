@@ -108,7 +108,7 @@ def cmd_still(args) -> int:
     run = tp.load_run(args.run_dir)
     path = write_still(run, args.out, time=args.time, width=args.width,
                        colour_by=args.colour_by or run.config.output.colour_by,
-                       force_network=args.force_network)
+                       force_network=args.force_network, frame=args.frame)
     print(path)
     return 0
 
@@ -176,6 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--colour-by", choices=COLOUR_MODES)
     s.add_argument("--force-network", action="store_true")
     s.add_argument("--width", type=int, default=1280)
+    s.add_argument("--frame", choices=("pile", "run"), default="pile",
+                   help="frame the final pile (default) or use the movie's camera")
     s.set_defaults(func=cmd_still)
 
     a = sub.add_parser("analyze", help="measure a run: angle of repose, packing, contacts, events")

@@ -209,13 +209,18 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
 
 
 def write_still(run, path, time=None, width=1280, colour_by="order", force_network=False, *,
-                height=None, force_scale=None, show_rotation=None, force_colour=False) -> Path:
+                height=None, force_scale=None, show_rotation=None, force_colour=False,
+                frame="pile") -> Path:
     """Write one frame of a run as a PNG at `path`; returns it.
 
     run: a Run, a list of Snapshot or one Snapshot. time: the simulated time (s) whose nearest
-    frame is drawn; None draws the final state. The camera and scales are those of the run's
-    movie, so a still matches its movie frame.
+    frame is drawn; None draws the final state. frame = "pile": the camera frames the final
+    pile of a Run (height follows from the pile's aspect); "run": the camera of the run's
+    movie (drop point included), so that the still matches its movie frame. Colour and force
+    scales are always the movie's.
     """
+    if frame not in ("pile", "run"):
+        raise MovieError(f"frame: must be 'pile' or 'run', got {frame!r}")
     check_colour_by(colour_by)
     _check_force_network(force_network)
     width = _check_width(width)
@@ -235,8 +240,11 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
         k = int(np.argmin(np.abs(times - float(time))))
         snap = frames[k]
         previous = frames[k - 1] if k > 0 else snap
-    view = View.for_run(run_obj if run_obj is not None else frames, width, height,
-                        force_scale=force_scale, show_rotation=show_rotation)
+    if frame == "pile" and run_obj is not None and height is None:
+        view = View.for_pile(run_obj, width, force_scale=force_scale, show_rotation=show_rotation)
+    else:
+        view = View.for_run(run_obj if run_obj is not None else frames, width, height,
+                            force_scale=force_scale, show_rotation=show_rotation)
     img = render(snap, view=view, colour_by=colour_by, force_network=force_network, previous=previous,
                  force_colour=force_colour)
     write_png(img, path)

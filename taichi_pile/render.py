@@ -222,6 +222,25 @@ class View:
             raise RenderError("run_or_snapshots: no snapshots to show")
         return cls.for_snapshots(snaps[-1], width, height, None, snaps[:-1], force_scale, show_rotation)
 
+    @classmethod
+    def for_pile(cls, run, width: int = 1280, force_scale: float | None = None,
+                 show_rotation: bool | None = None) -> "View":
+        """A view of a Run's final pile alone (not the drop point), with a height that fits
+        the pile's aspect plus room for the time stamp and colour bar: for stills, where the
+        movie's view (which holds the drop point 3 m up) leaves the pile small. Colour and
+        size scales are the movie's."""
+        import dataclasses
+
+        snap = run.final
+        lo = (snap.position - snap.radius[:, None]).min(axis=0)
+        hi = (snap.position + snap.radius[:, None]).max(axis=0)
+        w, h = max(hi[0] - lo[0], 1e-9), hi[1] - min(lo[1], 0.0)
+        height = int(2 * math.ceil(width * (1.45 * h + 0.05 * w) / (1.12 * w) / 2))
+        view = cls.for_snapshots(snap, width, max(height, 2), None, (), force_scale, show_rotation)
+        movie = cls.for_run(run, width, None, force_scale, show_rotation)
+        return dataclasses.replace(view, n_order=movie.n_order, radius_range=movie.radius_range,
+                                   speed_max=movie.speed_max)
+
 
 # --------------------------------------------------------------------------------------------
 # Colours

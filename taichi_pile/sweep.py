@@ -45,9 +45,9 @@ import re
 import shutil
 import sys
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from .config import Config, ConfigError, StabilityWarning, read_toml
 
@@ -75,6 +75,7 @@ class Sweep:
     out: Path
     plot_x: str
     events: bool = True
+    zipped: list[str] = field(default_factory=list)  # the [sweep.zip] keys (they move together)
 
 
 def _fail(path, msg):
@@ -141,7 +142,8 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> Sweep:
     plot_x = sw.get("plot_x", keys[0])
     if plot_x not in keys:
         _fail(path, f"sweep.plot_x: {plot_x!r} is not a swept key ({', '.join(keys)})")
-    return Sweep(path, name, base, keys, points, list(seeds), out_dir, plot_x, bool(sw.get("events", True)))
+    return Sweep(path, name, base, keys, points, list(seeds), out_dir, plot_x, bool(sw.get("events", True)),
+                 list(zipped))
 
 
 def point_slug(params: dict[str, Any], seed: int) -> str:
@@ -276,21 +278,34 @@ def aggregate(rows: list[dict[str, Any]], x: str, group_by: list[str], y: str = 
     return out
 
 
-def plot_angle_vs(rows: list[dict[str, Any]], x: str, keys: list[str], path: Path, title: str | None = None) -> Path:
+def plot_angle_vs(rows: list[dict[str, Any]], x: str, keys: list[str], path: Path, title: str | None = None,
+                  together: Sequence[str] = ()) -> Path:
     """Figure 4: angle of repose (mean of both flanks, over seeds; error bars one standard
-    deviation) against the swept value x, one line per combination of the other keys."""
+    deviation) against the swept value x, one line per combination of the other keys.
+    together: keys that change with x (zipped with it in the sweep file); they are not other
+    series but named in the axis label."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    others = [k for k in keys if k != x]
+    together = [k for k in together if k != x]
+    others = [k for k in keys if k != x and k not in together]
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for key, pts in aggregate(rows, x, others).items():
         xs = [float(p[0]) for p in pts]
         label = ", ".join(f"{k} = {v}" for k, v in zip(others, key)) or None
         ax.errorbar(xs, [p[1] for p in pts], yerr=[p[2] for p in pts], marker="o", capsize=3, label=label)
-    ax.set_xlabel(x)
+    if together:
+        pairs = {}
+        for r in rows:
+            pairs.setdefault(r.get(x), tuple(r.get(k) for k in together))
+        ticks = sorted(pairs, key=float)
+        ax.set_xticks([float(t) for t in ticks])
+        ax.set_xticklabels([f"{t}\n" + "\n".join(f"{v}" for v in pairs[t]) for t in ticks], fontsize=8)
+        ax.set_xlabel(f"{x} (below: {', '.join(together)})")
+    else:
+        ax.set_xlabel(x)
     ax.set_ylabel("angle of repose (deg)")
     ax.set_title(title or "angle of repose (mean of both flanks, +- 1 std over seeds)")
     if others:
@@ -369,8 +384,9 @@ def run_sweep(sweep_toml_path: str | Path, workers: int | None = None, scheduler
             cluster.close()
     ordered = [rows[i] for i in sorted(rows)]
     write_results(ordered, sw.keys, csv_path)
+    together = sw.zipped if sw.plot_x in sw.zipped else []
     plot_angle_vs([r for r in ordered if not str(r.get("status", "")).startswith("failed")], sw.plot_x, sw.keys,
-                  out_dir / f"angle_vs_{sw.plot_x}.png", title=f"{sw.name}: angle of repose")
+                  out_dir / f"angle_vs_{sw.plot_x}.png", title=f"{sw.name}: angle of repose", together=together)
     if errors:
         raise RuntimeError(f"{len(errors)} of {len(tasks)} sweep runs failed (see {csv_path}): " + "; ".join(errors))
     return out_dir

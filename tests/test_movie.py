@@ -88,13 +88,28 @@ def test_camera_is_fixed_for_the_whole_run(run):
 
 
 def test_still_picks_the_nearest_frame(run, tmp_path):
-    out = write_still(run, tmp_path / "still.png", time=0.12, width=WIDTH)
+    out = write_still(run, tmp_path / "still.png", time=0.12, width=WIDTH, frame="run")
     img = iio.imread(out)
     view = View.for_run(run, WIDTH)
     assert np.array_equal(img, tp.render(run.snapshots[1], view=view))
     assert not np.array_equal(img, tp.render(run.snapshots[2], view=view))
-    final = iio.imread(write_still(run, tmp_path / "final.png", width=WIDTH))
+    final = iio.imread(write_still(run, tmp_path / "final.png", width=WIDTH, frame="run"))
     assert np.array_equal(final, tp.render(run.final, view=view))
+
+
+def test_still_frames_the_pile_by_default(run, tmp_path):
+    """The default still frames the final pile alone: the camera holds every disc of the
+    final state but not the drop point, and keeps the movie's colour scales."""
+    pile = View.for_pile(run, WIDTH)
+    movie = View.for_run(run, WIDTH)
+    f = run.final
+    cam = pile.camera
+    assert cam.x0 <= (f.position[:, 0] - f.radius).min() and cam.x1 >= (f.position[:, 0] + f.radius).max()
+    assert cam.y1 >= (f.position[:, 1] + f.radius).max()
+    assert cam.y1 - cam.y0 < movie.camera.y1 - movie.camera.y0  # tighter than the movie's
+    assert (pile.n_order, pile.radius_range) == (movie.n_order, movie.radius_range)
+    img = iio.imread(write_still(run, tmp_path / "pile.png", width=WIDTH))
+    assert np.array_equal(img, tp.render(run.final, view=pile, previous=run.snapshots[-1]))
 
 
 def test_progress_bar_on_stderr(run, tmp_path, capsys):
