@@ -45,7 +45,8 @@ def measure(n: int, mode: str, steps: int, settle_steps: int) -> tuple[float, fl
 def paper_run() -> dict:
     import taichi_pile as tp
 
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the run's stability notes
         t0 = time.perf_counter()
         run = tp.deposit(tp.Config(), out=f"{tmp}/paper", progress=True)
         total = time.perf_counter() - t0
