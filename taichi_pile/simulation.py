@@ -81,8 +81,8 @@ class Simulation:
 
     def reset(self, cfg: Config | None = None) -> "Simulation":
         """Empty the world and take the run-time values of cfg (materials, dt, gravity, skin,
-        corrector) without recompiling. cfg must keep the structure: rotation, kernel mode,
-        capacities (compare Simulation.structure_of)."""
+        corrector) without recompiling. cfg must keep the structure the kernels were compiled
+        for: capacity, rotation, kernel mode, max_contacts, max_neighbours."""
         cfg = cfg if cfg is not None else self.cfg
         want = _structure(cfg, self.capacity, self.kernel_mode)
         if want != self._structure:
@@ -322,7 +322,8 @@ class Simulation:
         """Advance `steps` time steps (no Python work per step in serial mode).
 
         Raises StabilityError, CapacityError or SimulationError naming the disc and the remedy;
-        the state is then the one of the step that failed.
+        the state is then the one of the step that failed (in parallel mode: up to 256 steps
+        later, since the error is read back every 256 steps).
         """
         steps = int(steps)
         if steps < 0:

@@ -62,8 +62,6 @@ def test_aggregate_mean_and_std():
 
 
 def test_sweep_two_points_local_cluster_resumed(tmp_path, monkeypatch, taichi_runtime):
-    pytest.importorskip("dask.distributed")
-    pytest.importorskip("taichi_pile.deposition")
     out = tmp_path / "out"
     f = tmp_path / "tiny.toml"
     f.write_text(TINY.format(out=out))
@@ -94,7 +92,10 @@ def test_sweep_two_points_local_cluster_resumed(tmp_path, monkeypatch, taichi_ru
     assert float(by_mu[0.5]["height"]) == pytest.approx(row_a["height"], rel=1e-12)
     assert int(float(by_mu[0.5]["n_pile"])) == row_a["n_pile"]
     assert (out / "angle_vs_material.mu_s.png").stat().st_size > 1000
-    # a second start finds both complete and runs nothing
-    sw.run_sweep(f, workers=1, progress=False)
+    # a second start, on an existing cluster given by its address, finds both complete
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        sw.run_sweep(f, scheduler=cluster.scheduler_address, progress=False)
     rows = list(csv.DictReader(open(out / "results.csv")))
     assert [r["status"] for r in rows] == ["cached", "cached"]
