@@ -14,8 +14,6 @@ import numpy as np
 
 def settling_block(n: int, seed: int = 0):
     """The paper's materials: n polydisperse discs on a loose lattice just above the floor."""
-    import taichi_pile as tp
-
     cols = max(1, int(math.sqrt(n) * 2))
     spacing = 0.052
     rng = np.random.default_rng(seed)

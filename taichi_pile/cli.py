@@ -7,7 +7,6 @@ cannot be written) ends in one line on stderr naming the key or file, and exit s
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import sys
 import tomllib

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import os
 import sys
-import tempfile
 import time as _time
 from pathlib import Path
 from typing import Sequence
@@ -21,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from .render import RenderError, View, _check_force_network, check_colour_by, render
-from .snapshots import Run, Snapshot, publish
+from .snapshots import Run, Snapshot, publish, temporary_next_to
 
 MOVIE_FORMATS = (".mp4", ".gif")
 STILL_FORMATS = (".png",)
@@ -67,15 +66,8 @@ def _check_path(path, allowed: tuple[str, ...], argument: str = "path") -> Path:
     return path
 
 
-def _temporary_next_to(path: Path, argument: str = "path") -> Path:
-    """Create (and so prove writable) a hidden temporary file next to `path`."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".part{path.suffix}")
-        os.close(fd)
-    except OSError as exc:
-        raise MovieError(f"{argument}: cannot write {path} ({exc.strerror or exc})") from None
-    return Path(tmp)
+def _temporary_next_to(path: Path) -> Path:
+    return temporary_next_to(path, MovieError)
 
 
 def _check_number(name: str, value, minimum: float) -> None:

@@ -8,12 +8,11 @@ imported, no window opens and no global backend is changed.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from .snapshots import Snapshot, publish
+from .snapshots import Snapshot, publish, temporary_next_to
 
 FIGURE_FORMATS = (".png", ".pdf", ".svg")
 
@@ -139,12 +138,7 @@ def save_figure(fig, path, dpi: int = 200) -> Path:
     if ext not in FIGURE_FORMATS:
         raise PlotError(f"path: {str(path)!r} has an unsupported extension {ext or '(none)'}; "
                         f"allowed: {', '.join(FIGURE_FORMATS)}")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".part{ext}")
-        os.close(fd)
-    except OSError as exc:
-        raise PlotError(f"path: cannot write {path} ({exc.strerror or exc})") from None
+    tmp = temporary_next_to(path, PlotError)
     try:
         fig.savefig(tmp, dpi=dpi, format=ext[1:])
         publish(tmp, path)

@@ -129,6 +129,18 @@ def publish(tmp: str | Path, path: str | Path) -> None:
     os.replace(tmp, path)
 
 
+def temporary_next_to(path: Path, error: type[Exception], argument: str = "path") -> Path:
+    """Create (and so prove writable) a hidden temporary file next to `path`, for a writer
+    that renames it onto `path` with publish() once the file is complete."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".part{path.suffix}")
+        os.close(fd)
+    except OSError as exc:
+        raise error(f"{argument}: cannot write {path} ({exc.strerror or exc})") from None
+    return Path(tmp)
+
+
 def _atomic(path: Path, write, binary: bool) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")

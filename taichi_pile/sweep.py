@@ -353,7 +353,7 @@ def run_sweep(sweep_toml_path: str | Path, workers: int | None = None, scheduler
               f"{n_done} complete already; output {out_dir}", file=sys.stderr, flush=True)
     rows: dict[int, dict[str, Any]] = {}
     csv_path = out_dir / "results.csv"
-    from dask.distributed import as_completed  # noqa: F401 - checked by _client first
+    from dask.distributed import as_completed
 
     client, cluster = _client(workers, scheduler)
     errors = []
@@ -362,8 +362,6 @@ def run_sweep(sweep_toml_path: str | Path, workers: int | None = None, scheduler
         for k, (p, s, d) in enumerate(tasks):
             fut = client.submit(run_point, base, p, s, d, sw.events, 1, key=f"point-{k}-{Path(d).name}", pure=False)
             futures[fut] = k
-        from dask.distributed import as_completed
-
         for fut in as_completed(futures):
             k = futures[fut]
             try:

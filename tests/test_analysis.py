@@ -406,7 +406,6 @@ def test_internal_landslide_and_rearrangement_detected():
 
 def test_crater_at_impact():
     p = hex_pile(30.0, 0.15)
-    snap = make_snapshot(p, R)
     top = np.flatnonzero(np.hypot(p[:, 0], p[:, 1] - 0.15) < 0.03)
     q = p.copy()
     q[top] += np.where(p[top, :1] > 0, 1, -1) * np.array([1.0 * R, 0.0]) - np.array([0, 0.5 * R])

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-import taichi_pile as tp
 from conftest import config
 
 G = 9.81
