@@ -353,9 +353,9 @@ def run_sweep(sweep_toml_path: str | Path, workers: int | None = None, scheduler
               f"{n_done} complete already; output {out_dir}", file=sys.stderr, flush=True)
     rows: dict[int, dict[str, Any]] = {}
     csv_path = out_dir / "results.csv"
+    client, cluster = _client(workers, scheduler)  # says how to install Dask if it is missing
     from dask.distributed import as_completed
 
-    client, cluster = _client(workers, scheduler)
     errors = []
     try:
         futures = {}
