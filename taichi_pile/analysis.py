@@ -1007,9 +1007,10 @@ def analyze(snap: Snapshot) -> dict[str, Any]:
     return _jsonable(out)
 
 
-def analyze_run(run, events: bool = True, event_params: EventParams | None = None, stride: int = 1) -> dict[str, Any]:
+def analyze_run(run, events: bool = True, event_params: EventParams | None = None, stride: int = 1,
+                progress: bool = False) -> dict[str, Any]:
     """All numbers of a run: the final state (`analyze`) and the events of its snapshot series
-    (every `stride`-th frame). JSON-serialisable."""
+    (every `stride`-th frame; a progress bar on stderr with progress=True). JSON-serialisable."""
     final = run.final
     out: dict[str, Any] = {"run": str(getattr(run, "path", "")), "final": analyze(final)}
     try:
@@ -1022,22 +1023,32 @@ def analyze_run(run, events: bool = True, event_params: EventParams | None = Non
         out["config"] = {}
     if events:
         series = run.snapshots
-        frames = _Strided(series, stride)
+        frames = _Strided(series, stride, progress)
         ev = detect_events(frames, event_params)
+        frames.close()
         out["events"] = {"n_frames": len(frames), "summary": event_summary(ev),
                          "list": [e.to_dict() for e in ev]}
     return _jsonable(out)
 
 
 class _Strided(Sequence):
-    def __init__(self, seq, stride):
+    """Every stride-th frame of a series; reports the frames read on a progress bar."""
+
+    def __init__(self, seq, stride, progress=False):
+        from .progress import ProgressBar
+
         self.seq, self.stride = seq, max(int(stride), 1)
+        self.bar = ProgressBar(len(self), label="events", enabled=progress)
 
     def __len__(self):
         return (len(self.seq) + self.stride - 1) // self.stride
 
     def __getitem__(self, k):
+        self.bar.update(k + 1, f"frame {k + 1}/{len(self)}")
         return self.seq[k * self.stride]
+
+    def close(self):
+        self.bar.close(f"{len(self)} frames")
 
 
 def _jsonable(x):
@@ -1106,13 +1117,13 @@ def format_table(results) -> str:
 
 
 def write_analysis(run, out: str | Path | None = None, figures: bool = True, events: bool = True,
-                   stride: int = 1) -> dict[str, Any]:
+                   stride: int = 1, progress: bool = False) -> dict[str, Any]:
     """Analyse a run and write analysis.json and the figures (rose diagram, normal-force
     distribution, angle fit over the pile, event timeline) into `out` (default: the run
     directory). Returns {"results": the dict, "files": [paths written]}."""
     from .snapshots import write_json_atomic
 
-    res = analyze_run(run, events=events, stride=stride)
+    res = analyze_run(run, events=events, stride=stride, progress=progress)
     out = Path(out) if out is not None else Path(run.path)
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "analysis.json"]

@@ -117,7 +117,7 @@ def cmd_analyze(args) -> int:
     from . import analysis
 
     run = tp.load_run(args.run_dir)
-    report = analysis.write_analysis(run)
+    report = analysis.write_analysis(run, progress=True)
     print(analysis.format_table(report["results"]))
     print("\nwrote " + ", ".join(str(f) for f in report["files"]))
     return 0
