@@ -204,11 +204,13 @@ def main(argv: list[str] | None = None) -> int:
     from .sweep import SweepError
 
     args = build_parser().parse_args(argv)
-    warnings.simplefilter("default", StabilityWarning)
-    # a warning starts a line of its own, also in the middle of a progress bar
-    warnings.formatwarning = lambda msg, cat, *a, **k: f"\ntaichi-pile: warning: {msg}\n"
+    plain_format = warnings.formatwarning
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.simplefilter("default", StabilityWarning)
+            # a warning starts a line of its own, also in the middle of a progress bar
+            warnings.formatwarning = lambda msg, cat, *a, **k: f"\ntaichi-pile: warning: {msg}\n"
+            return args.func(args)
     except (ConfigError, RunError, SimulationError, SweepError) as exc:
         return _error(str(exc))
     except (ValueError, OSError) as exc:
@@ -216,6 +218,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("\ntaichi-pile: interrupted; the run directory is marked incomplete", file=sys.stderr)
         return 130
+    finally:
+        warnings.formatwarning = plain_format
 
 
 if __name__ == "__main__":
