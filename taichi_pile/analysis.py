@@ -1228,7 +1228,8 @@ def plot_angle_fit(snap: Snapshot, ax, title: str | None = None) -> ReposeFit:
         ax.set_xlim(float((snap.position[pile, 0]).min()) - 3 * pad, float((snap.position[pile, 0]).max()) + 3 * pad)
         ax.set_ylim(-pad, max(fit.height, pad) * 1.15 + pad)
     ax.set_aspect("equal")
-    ax.legend(loc="upper right", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:  # no flank could be fitted on a tiny pile
+        ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title or "angle of repose")
     return fit
 
