@@ -61,11 +61,8 @@ def contact_components(snap: Snapshot) -> np.ndarray:
 
 
 def discs_apart_from_pile(snap: Snapshot) -> int:
-    """How many discs are not in the pile: the largest group of discs connected by contacts."""
-    if snap.n_discs == 0:
-        return 0
-    labels = contact_components(snap)
-    return int(snap.n_discs - np.bincount(labels).max())
+    """How many discs are not in the pile (see pile_mask): splashed away, or still falling."""
+    return int(snap.n_discs - pile_mask(snap).sum())
 
 
 def pile_mask(snap: Snapshot) -> np.ndarray:
