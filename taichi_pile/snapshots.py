@@ -3,8 +3,8 @@
 A run directory holds
 
     manifest.json   format, version, config, versions, arch, and one entry per frame
-                    (file, time, n_discs, n_contacts); "complete" is true only after the
-                    final state and summary.json exist
+                    (file, time, n_discs, n_contacts), rewritten every few seconds;
+                    "complete" is true only after the final state and summary.json exist
     frames/NNNNNN.npz   one compressed frame a snapshot (display precision: float32)
     final.npz       the final state in full precision (float64)
     summary.json    wall time, steps, disc-steps per second, max overlap, discs apart
@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -168,15 +169,26 @@ def write_json_atomic(path: Path, data: Any) -> None:
 
 
 class RunWriter:
-    """Writes a run directory frame by frame; the manifest is rewritten after every frame."""
+    """Writes a run directory frame by frame.
 
-    def __init__(self, path: str | Path, manifest: dict[str, Any]):
+    The manifest lists the frames written; it is rewritten at most every `manifest_every`
+    seconds of wall time (its size grows with the run, so rewriting it after every one of a
+    thousand frames would cost more than the frames) and always at the end. An interrupted run
+    so lists all but its last few frames, each of them complete and readable.
+    """
+
+    def __init__(self, path: str | Path, manifest: dict[str, Any], manifest_every: float = 2.0):
         self.path = Path(path)
         if (self.path / "manifest.json").exists():
             raise RunError(f"{self.path}: a run already exists here; choose another --out or remove it")
         (self.path / "frames").mkdir(parents=True, exist_ok=True)
         self.manifest = dict(manifest, format=RUN_FORMAT, version=RUN_FORMAT_VERSION, complete=False, frames=[])
+        self.manifest_every = manifest_every
+        self._write_manifest()
+
+    def _write_manifest(self) -> None:
         write_json_atomic(self.path / "manifest.json", self.manifest)
+        self._manifest_written = time.monotonic()
 
     def add_frame(self, snap: Snapshot) -> None:
         name = f"frames/{len(self.manifest['frames']):06d}.npz"
@@ -184,14 +196,15 @@ class RunWriter:
         self.manifest["frames"].append(
             {"file": name, "time": snap.time, "n_discs": snap.n_discs, "n_contacts": len(snap.contacts)}
         )
-        write_json_atomic(self.path / "manifest.json", self.manifest)
+        if time.monotonic() - self._manifest_written >= self.manifest_every:
+            self._write_manifest()
 
     def finish(self, final: Snapshot, summary: dict[str, Any]) -> None:
         final.to_npz(self.path / "final.npz", precision="f64")
         write_json_atomic(self.path / "summary.json", summary)
         self.manifest["complete"] = True
         self.manifest["final"] = "final.npz"
-        write_json_atomic(self.path / "manifest.json", self.manifest)
+        self._write_manifest()
 
 
 class SnapshotSeries(Sequence):

@@ -85,12 +85,18 @@ def test_release_when_settled(tmp_path):
 
 
 def test_an_interrupted_run_never_looks_complete(tmp_path):
+    empty = tp.Snapshot(0.0, *(np.zeros((0, 2)),) * 2, *(np.zeros(0),) * 5, force=np.zeros((0, 2)))
     writer = RunWriter(tmp_path / "cut", manifest={"config": tp.Config().to_dict()})
-    writer.add_frame(tp.Snapshot(0.0, *(np.zeros((0, 2)),) * 2, *(np.zeros(0),) * 5,
-                                 force=np.zeros((0, 2))))
+    for _ in range(3):
+        writer.add_frame(empty)
     with pytest.raises(tp.RunError, match="incomplete"):
         tp.load_run(tmp_path / "cut")
-    assert len(tp.load_run(tmp_path / "cut", allow_incomplete=True).snapshots) == 1
+    # the manifest is rewritten every few seconds: it lists a prefix of the frames written
+    listed = tp.load_run(tmp_path / "cut", allow_incomplete=True).snapshots
+    assert len(listed) in (0, 1, 2, 3) and all(f.n_discs == 0 for f in listed)
+    writer.manifest_every = 0.0
+    writer.add_frame(empty)
+    assert len(tp.load_run(tmp_path / "cut", allow_incomplete=True).snapshots) == 4
     with pytest.raises(tp.RunError, match="already exists"):
         RunWriter(tmp_path / "cut", manifest={})
     with pytest.raises(tp.RunError, match="no such run directory"):
