@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     warnings.simplefilter("ignore", tp.StabilityWarning)
     arch = tp.init()
-    sizes = [(600, 20000, 20000), (10_000, 400, 3000), (100_000, 40, 300)]
+    sizes = [(600, 20000, 20000), (10_000, 2000, 3000), (100_000, 200, 300)]
     if args.quick:
         sizes = sizes[:1]
     print(f"taichi-pile engine benchmark (arch = {arch}, f64, settling polydisperse blocks)")

@@ -97,16 +97,21 @@ class Materials:
 class ContactForces:
     """The force phase: every disc evaluates its floor contact and the pairs it owns."""
 
-    def __init__(self, materials: Materials, rotation: bool):
+    def __init__(self, materials: Materials, rotation: bool, full_lists: bool = False):
         self.materials = materials
         self.rotation = rotation
+        # full neighbour lists (parallel kernels): each disc sums the forces on itself only,
+        # with no atomics, and a pair is evaluated from its owner's side (the smaller index),
+        # so that both discs get bit-identical numbers and the owner alone writes the record
+        self.full_lists = full_lists
         self.max_overlap = ti.field(ti.f64, shape=())
         self.max_overlap_ratio = ti.field(ti.f64, shape=())  # overlap / smaller radius
 
     @ti.func
     def _contact(self, p, i, j, n, delta_n, v_rel, m_i, m_j, r_i, r_j, w_i, w_j, old, new, slot,
-                 table: ti.template(), dt):
-        """One contact of i with j (j = -1: floor, m_j ignored): force on i, torque parts."""
+                 table: ti.template(), dt, owns):
+        """One contact of i with j (j = -1: floor, m_j ignored): force on i, torque parts.
+        The record is written (to i's slot `slot` of buffer `new`) only if `owns`."""
         mats = self.materials
         t = ti.Vector([-n[1], n[0]])
         v_n = v_rel.dot(n)
@@ -130,7 +135,7 @@ class ContactForces:
             delta_old = table.delta_t[old, i, q]
             vt_prev = table.vt_prev[old, i, q]
         f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_old, vt_prev, dt)
-        if slot < table.max_contacts:
+        if owns and slot < table.max_contacts:
             table.write(new, i, slot, j, mode, delta_t, v_t, f_n, f_t, delta_n)
         damping = 0.0  # this contact's share of the stability index, if static
         if mode == STATIC:
@@ -161,7 +166,7 @@ class ContactForces:
         delta_f = r_i - x_i[1]
         if delta_f > 0.0:
             f, f_t, damping, g_rot = self._contact(FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i, m_i, m_i,
-                                                   r_i, 0.0, w_i, 0.0, old, new, slot, table, dt)
+                                                   r_i, 0.0, w_i, 0.0, old, new, slot, table, dt, True)
             f_i += f
             tau_i += -r_i * f_t
             damp_i += damping
@@ -170,35 +175,44 @@ class ContactForces:
             slot += 1
             deepest = delta_f
             deepest_ratio = delta_f / r_i
-        # the pairs (i, j > i) of the neighbour list
+        # the pairs of the neighbour list: (i, j > i), or every j with full lists
         for q in range(grid.count(i)):
             j = grid.neighbour(i, q)
-            d = x_i - discs.position(j)
-            r_j = discs.radius[j]
-            reach = r_i + r_j
+            a, b = i, j  # the pair as its owner a sees it
+            if ti.static(self.full_lists):
+                a, b = ti.min(i, j), ti.max(i, j)
+            d = discs.position(a) - discs.position(b)
+            r_a, r_b = discs.radius[a], discs.radius[b]
+            reach = r_a + r_b
             dist2 = d.dot(d)
             if dist2 < reach * reach:
                 dist = ti.sqrt(dist2)
                 n = d / dist
-                m_j = discs.mass[j]
-                w_j = 0.0
+                m_a, m_b = discs.mass[a], discs.mass[b]
+                w_a, w_b = 0.0, 0.0
                 if ti.static(self.rotation):
-                    w_j = discs.omega(j, dt)
-                f, f_t, damping, g_rot = self._contact(DISC, i, j, n, reach - dist, v_i - discs.velocity(j, dt), m_i,
-                                                       m_j, r_i, r_j, w_i, w_j, old, new, slot, table, dt)
-                f_i += f
-                discs.force[j] -= f  # Newton's third law, exactly
-                tau_i += -r_i * f_t
-                if ti.static(self.rotation):
-                    discs.torque[j] += -r_j * f_t
+                    w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
+                owns = a == i
+                f, f_t, damping, g_rot = self._contact(DISC, a, b, n, reach - dist,
+                                                       discs.velocity(a, dt) - discs.velocity(b, dt), m_a, m_b,
+                                                       r_a, r_b, w_a, w_b, old, new, slot, table, dt, owns)
+                if owns:
+                    f_i += f
+                    slot += 1
+                else:
+                    f_i -= f  # Newton's third law, exactly: the owner's force, reversed
+                tau_i += -r_i * f_t  # -R F_t on both discs of a pair
                 damp_i += damping
                 rot_i += g_rot
                 n_static_i += ti.cast(damping > 0.0, ti.i32)
-                discs.static_damping[j] += damping / m_j + self._rotation_damping(g_rot, m_j)
-                discs.n_static[j] += ti.cast(damping > 0.0, ti.i32)
-                slot += 1
+                if ti.static(not self.full_lists):  # half lists: j's share, atomically
+                    discs.force[j] -= f
+                    if ti.static(self.rotation):
+                        discs.torque[j] += -r_b * f_t
+                    discs.static_damping[j] += damping / m_b + self._rotation_damping(g_rot, m_b)
+                    discs.n_static[j] += ti.cast(damping > 0.0, ti.i32)
                 deepest = ti.max(deepest, reach - dist)
-                deepest_ratio = ti.max(deepest_ratio, (reach - dist) / ti.min(r_i, r_j))
+                deepest_ratio = ti.max(deepest_ratio, (reach - dist) / ti.min(r_a, r_b))
         if slot > table.max_contacts:
             errors.raise_(ERR_CONTACT_OVERFLOW, i, ti.cast(slot, ti.f64))
             slot = table.max_contacts

@@ -1,7 +1,8 @@
 """Dynamic-grid neighbour search (Verlet list over a counting-sorted uniform grid).
 
 The grid knows no physics: it reads positions and radii and writes, for each disc i, the
-discs j > i whose surfaces are closer than `skin` (a half list: each pair once).
+discs j > i whose surfaces are closer than `skin` (a half list: each pair once), or with
+`full` every such j != i (each pair twice, for force sums without atomics).
 
 A build: (1) the bounding box of the live discs and the largest radius; cells are
 2 R_max + skin wide, so every candidate pair lies in neighbouring cells; (2) counting sort:
@@ -24,8 +25,9 @@ from .errors import ERR_NEIGHBOUR_OVERFLOW, ERR_NON_FINITE
 
 @ti.data_oriented
 class NeighbourGrid:
-    def __init__(self, capacity: int, max_neighbours: int, skin: float, errors):
+    def __init__(self, capacity: int, max_neighbours: int, skin: float, errors, full: bool = False):
         self.capacity = int(capacity)
+        self.full = full  # every j != i (for per-disc parallel force sums), not only j > i
         self.max_neighbours = int(max_neighbours)
         self.cell_capacity = max(4096, 8 * self.capacity)
         self.skin = ti.field(ti.f64, shape=())
@@ -139,7 +141,7 @@ class NeighbourGrid:
             if b >= 0:
                 for s in range(self.cell_start[b], self.cell_start[b + 1]):
                     j = self.sorted_ids[s]
-                    if j > i and ti.abs(self.cell_xy[j][0] - cxy[0]) <= 1 and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
+                    if (j != i if ti.static(self.full) else j > i) and ti.abs(self.cell_xy[j][0] - cxy[0]) <= 1 and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
                         d = xi - discs.position(j)
                         reach = ri + discs.radius[j] + self.skin[None]
                         if d.dot(d) < reach * reach:
@@ -152,7 +154,7 @@ class NeighbourGrid:
 
     @ti.func
     def count(self, i):
-        """How many discs j > i are in i's list."""
+        """How many discs are in i's list (j > i, or every j != i with full lists)."""
         return self.n_neighbours[i]
 
     @ti.func
@@ -160,10 +162,10 @@ class NeighbourGrid:
         return self.neighbours[i, q]
 
     def pairs(self, n: int):
-        """The (i, j) pairs of the current lists, as a numpy array (tests, diagnostics)."""
+        """The (i, j) pairs, i < j, of the current lists, as a numpy array (tests, diagnostics)."""
         import numpy as np
 
         nb = self.neighbours.to_numpy()[:n]
         cnt = self.n_neighbours.to_numpy()[:n]
-        rows = [(i, int(nb[i, q])) for i in range(n) for q in range(cnt[i])]
+        rows = [(i, int(nb[i, q])) for i in range(n) for q in range(cnt[i]) if nb[i, q] > i]
         return np.array(rows, dtype=np.int64).reshape(-1, 2)

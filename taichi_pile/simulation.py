@@ -6,8 +6,10 @@ place that knows the order of the phases of a time step:
 
 Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` time steps inside
 one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
-600 discs a few us; and it is deterministic); "parallel" launches one kernel a step whose phases
-are parallel loops (large systems, GPUs; force sums use atomics, so the last bits vary).
+600 discs a few us; half neighbour lists, each pair once); "parallel" launches one kernel a step
+whose phases are parallel loops over discs (large systems, GPUs) with full neighbour lists: each
+disc sums the forces on itself, a pair is evaluated from its owner's side so both discs get the
+same numbers, and no float atomics are needed. Both are deterministic.
 """
 
 
@@ -58,10 +60,11 @@ class Simulation:
         self._structure = _structure(cfg, self.capacity, mode)
         self.errors = ErrorRecord()
         self.discs = DiscState(self.capacity)
-        self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors)
+        full = mode == "parallel"  # per-disc force sums: deterministic, no atomics
+        self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors, full)
         self.table = ContactTable(self.capacity, num.max_contacts)
         self.materials = Materials()
-        self.forces = ContactForces(self.materials, cfg.rotation)
+        self.forces = ContactForces(self.materials, cfg.rotation, full_lists=full)
         self._dt = ti.field(ti.f64, shape=())
         self._gravity = ti.Vector.field(2, ti.f64, shape=())
         self._coef = ti.field(ti.f64, shape=5)

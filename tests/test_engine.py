@@ -156,6 +156,28 @@ def test_one_contact_above_the_warning_level_warns(make_sim):
         sim.advance(100)
 
 
+def test_parallel_kernel_full_lists_match_brute_force(make_sim):
+    rng = np.random.default_rng(11)
+    sim = make_sim(config(gravity=(0.0, 0.0), numerics=dict(kernel_mode="parallel")), capacity=512)
+    random_discs(sim, 300, rng)
+    sim.rebuild_neighbours()
+    s = sim.snapshot()
+    got = set(map(tuple, sim.neighbour_pairs().tolist()))
+    assert got == brute_force_pairs(s.position, s.radius, sim.cfg.numerics.skin) and len(got) > 20
+    # full lists: each pair stands in both discs' lists
+    assert sim.grid.n_neighbours.to_numpy()[:300].sum() == 2 * len(got)
+
+
+def test_parallel_kernel_is_deterministic(make_sim):
+    """Full lists and per-disc sums: no float atomics, so two runs agree to the last bit."""
+    runs = []
+    for _ in range(2):
+        sim = make_sim(config(numerics=dict(kernel_mode="parallel")), capacity=128)
+        runs.append(settled_block(sim, 100, steps=5000))
+    assert np.array_equal(runs[0].position, runs[1].position)
+    assert np.array_equal(runs[0].contacts.delta_t, runs[1].contacts.delta_t)
+
+
 def test_serial_and_parallel_kernels_agree(make_sim):
     n = 100
     snaps = []
