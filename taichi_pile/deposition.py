@@ -88,8 +88,8 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     blocked_since = None
     stopped_early = None
 
-    def release() -> bool:
-        """Release the next disc if the drop point is clear; False while it is blocked."""
+    def release() -> None:
+        """Release the next disc if the drop point is clear; else note since when it is blocked."""
         nonlocal released, last_release, blocked_since, stopped_early
         r = diameters[released] / 2
         where = (x0 + offsets[released], h0)
@@ -101,12 +101,11 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
                                  f"occupied the drop point for {dep.max_wait} s (the pile reached "
                                  f"h0 = {h0} m); raise deposition.drop_point")
                 warnings.warn(stopped_early, RuntimeWarning, stacklevel=3)
-            return False
+            return
         blocked_since = None
         sim.add_disc(position=where, radius=r)
         released += 1
         last_release = sim.step_count
-        return True
 
     def is_settled() -> bool:
         return sim.n_discs > 0 and sim.kinetic_energy() / sim.n_discs < energy_limit

@@ -110,8 +110,10 @@ class ContactForces:
     @ti.func
     def _contact(self, p, i, j, n, delta_n, v_rel, m_i, m_j, r_i, r_j, w_i, w_j, old, new, slot,
                  table: ti.template(), dt, owns):
-        """One contact of i with j (j = -1: floor, m_j ignored): force on i, torque parts.
-        The record is written (to i's slot `slot` of buffer `new`) only if `owns`."""
+        """One contact of i with j (j = -1: floor, m_j ignored). Returns the force on i, F_t,
+        whether the contact is static (1 or 0) and its gamma_t and gamma_n (the static
+        contacts' share of the stability index). The record is written (to i's slot `slot`
+        of buffer `new`) only if `owns`."""
         mats = self.materials
         t = ti.Vector([-n[1], n[0]])
         v_n = v_rel.dot(n)
@@ -137,10 +139,7 @@ class ContactForces:
         f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_old, vt_prev, dt)
         if owns and slot < table.max_contacts:
             table.write(new, i, slot, j, mode, delta_t, v_t, f_n, f_t, delta_n)
-        damping = 0.0  # this contact's share of the stability index, if static
-        if mode == STATIC:
-            damping = gamma_t + gamma_n
-        return f_n * n + f_t * t, f_t, damping, gamma_t * ti.cast(mode == STATIC, ti.f64)
+        return f_n * n + f_t * t, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n
 
     @ti.func
     def evaluate(self, i, discs: ti.template(), grid: ti.template(), table: ti.template(), errors: ti.template(), dt):
@@ -165,13 +164,13 @@ class ContactForces:
         # the floor y = 0
         delta_f = r_i - x_i[1]
         if delta_f > 0.0:
-            f, f_t, damping, g_rot = self._contact(FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i, m_i, m_i,
+            f, f_t, static, gamma_t, gamma_n = self._contact(FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i, m_i, m_i,
                                                    r_i, 0.0, w_i, 0.0, old, new, slot, table, dt, True)
             f_i += f
             tau_i += -r_i * f_t
-            damp_i += damping
-            rot_i += g_rot
-            n_static_i += ti.cast(damping > 0.0, ti.i32)
+            damp_i += static * (gamma_t + gamma_n)
+            rot_i += static * gamma_t
+            n_static_i += static
             slot += 1
             deepest = delta_f
             deepest_ratio = delta_f / r_i
@@ -193,7 +192,7 @@ class ContactForces:
                 if ti.static(self.rotation):
                     w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
                 owns = a == i
-                f, f_t, damping, g_rot = self._contact(DISC, a, b, n, reach - dist,
+                f, f_t, static, gamma_t, gamma_n = self._contact(DISC, a, b, n, reach - dist,
                                                        discs.velocity(a, dt) - discs.velocity(b, dt), m_a, m_b,
                                                        r_a, r_b, w_a, w_b, old, new, slot, table, dt, owns)
                 if owns:
@@ -202,15 +201,16 @@ class ContactForces:
                 else:
                     f_i -= f  # Newton's third law, exactly: the owner's force, reversed
                 tau_i += -r_i * f_t  # -R F_t on both discs of a pair
-                damp_i += damping
-                rot_i += g_rot
-                n_static_i += ti.cast(damping > 0.0, ti.i32)
+                damp_i += static * (gamma_t + gamma_n)
+                rot_i += static * gamma_t
+                n_static_i += static
                 if ti.static(not self.full_lists):  # half lists: j's share, atomically
                     discs.force[j] -= f
                     if ti.static(self.rotation):
                         discs.torque[j] += -r_b * f_t
-                    discs.static_damping[j] += damping / m_b + self._rotation_damping(g_rot, m_b)
-                    discs.n_static[j] += ti.cast(damping > 0.0, ti.i32)
+                    discs.static_damping[j] += static * ((gamma_t + gamma_n) / m_b
+                                                         + self._rotation_damping(gamma_t, m_b))
+                    discs.n_static[j] += static
                 deepest = ti.max(deepest, reach - dist)
                 deepest_ratio = ti.max(deepest_ratio, (reach - dist) / ti.min(r_a, r_b))
         if slot > table.max_contacts:

@@ -41,7 +41,7 @@ class Simulation:
     """
 
     def __init__(self, cfg: Config | None = None, capacity: int | None = None):
-        self.cfg = cfg = cfg if cfg is not None else Config()
+        cfg = cfg if cfg is not None else Config()
         self.arch = runtime.ensure_init(cfg.arch)
         warn_worst_case(cfg)
         self.capacity = int(capacity or cfg.deposition.n_discs)
