@@ -4,7 +4,7 @@ kernels) and, with --paper, the wall time of the paper's 600-disc run.
     python benchmarks/bench_engine.py [--quick] [--paper]     (same as `taichi-pile bench`)
 """
 
-from taichi_pile.benchmark import main
+from taichi_pile.experiments.bench import main
 
 if __name__ == "__main__":
     raise SystemExit(main())

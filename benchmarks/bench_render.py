@@ -19,7 +19,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import taichi_pile as tp  # noqa: E402
-from taichi_pile.snapshots import Contacts, RunWriter, Snapshot  # noqa: E402
+from taichi_pile.io.rundir import RunWriter  # noqa: E402
+from taichi_pile.io.snapshot import Contacts, Snapshot  # noqa: E402
 
 
 def synthetic_pile(n: int = 600, seed: int = 0) -> Snapshot:
@@ -69,8 +70,8 @@ def main() -> None:
     args = ap.parse_args()
     warnings.simplefilter("ignore", tp.StabilityWarning)  # the default Config's dt note
     arch = tp.init(arch=args.arch)
-    from taichi_pile.movie import write_movie
-    from taichi_pile.render import View, render
+    from taichi_pile.viz.movie import write_movie
+    from taichi_pile.viz.render import View, render
 
     cfg = tp.Config()
     base = synthetic_pile()

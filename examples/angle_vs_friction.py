@@ -4,7 +4,7 @@
     python examples/angle_vs_friction.py --n-discs 600 --seeds 5  # the paper's pile size
     python examples/angle_vs_friction.py --scheduler tcp://host:8786   # on an existing cluster
 
-Two sweeps through taichi_pile.sweep (Dask; one run directory per point and seed; start it
+Two sweeps through taichi_pile.experiments.sweep (Dask; one run directory per point and seed; start it
 again after an interruption and only the missing runs are made):
   discs:  material.mu_s in --mu (mu_d = --ratio * mu_s), the medium following the discs;
   medium: floor.mu_s in --mu (floor.mu_d = --ratio * floor.mu_s), the discs at mu_s = 0.5,
@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from taichi_pile import sweep as sw
+from taichi_pile.experiments import sweep as sw
 
 
 def sweep_file(path: Path, name: str, zipped: dict, args) -> Path:

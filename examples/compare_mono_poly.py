@@ -14,7 +14,7 @@ The monodisperse discs have the polydisperse range's mean diameter (0.0325 m), s
 hold the same mass in about the same area. With --runs MONO POLY nothing is run: the two run
 directories given (e.g. examples/paper_monodisperse.toml, 0.03 m discs, and
 examples/paper_polydisperse.toml) are compared. --figure PATH also writes Figures 3 and 5
-together (top: the piles, bottom: their force networks) with taichi_pile.plots.
+together (top: the piles, bottom: their force networks) with taichi_pile.viz.figures.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taichi_pile import plots
+    from taichi_pile.viz import figures as plots
 
     finals = {name: run.final for name, run in runs.items()}
     fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
@@ -129,7 +129,7 @@ def write_figure3_5(runs, path, dpi=90):
     (bottom), monodisperse left, polydisperse right, on the same scale."""
     from matplotlib.figure import Figure
 
-    from taichi_pile import plots
+    from taichi_pile.viz import figures as plots
 
     finals = {name: run.final for name, run in runs.items()}
     n_order = max(s.n_discs for s in finals.values())

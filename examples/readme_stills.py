@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 import taichi_pile as tp
-from taichi_pile.movie import write_png
-from taichi_pile.render import View, render
+from taichi_pile.viz.movie import write_png
+from taichi_pile.viz.render import View, render
 
 
 def _shrink(path: Path) -> None:

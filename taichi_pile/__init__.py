@@ -14,24 +14,25 @@ The public API (see README.md):
 from importlib import import_module
 
 from .config import Config, ConfigError, StabilityWarning
-from .snapshots import Contacts, Run, RunError, Snapshot, load_run
+from .io.rundir import Run, load_run
+from .io.snapshot import Contacts, RunError, Snapshot
 
 # bound eagerly: importing the submodule `render` would otherwise shadow the function
-from .render import render  # noqa: E402  (imports Taichi, does not initialise it)
+from .viz.render import render  # noqa: E402  (imports Taichi, does not initialise it)
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "init": ("runtime", "init"),
-    "Simulation": ("simulation", "Simulation"),
-    "SimulationError": ("simulation", "SimulationError"),
-    "StabilityError": ("simulation", "StabilityError"),
-    "CapacityError": ("simulation", "CapacityError"),
-    "deposit": ("deposition", "deposit"),
-    "write_movie": ("movie", "write_movie"),
-    "write_still": ("movie", "write_still"),
+    "init": ("engine.runtime", "init"),
+    "Simulation": ("engine.simulation", "Simulation"),
+    "SimulationError": ("engine.errors", "SimulationError"),
+    "StabilityError": ("engine.errors", "StabilityError"),
+    "CapacityError": ("engine.errors", "CapacityError"),
+    "deposit": ("experiments.deposition", "deposit"),
+    "write_movie": ("viz.movie", "write_movie"),
+    "write_still": ("viz.movie", "write_still"),
     "analysis": ("analysis", None),
-    "plots": ("plots", None),
+    "plots": ("viz.figures", None),
 }
 
 __all__ = [

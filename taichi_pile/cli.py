@@ -102,7 +102,7 @@ def cmd_movie(args) -> int:
 
 def cmd_still(args) -> int:
     import taichi_pile as tp
-    from .movie import write_still
+    from .viz.movie import write_still
 
     run = tp.load_run(args.run_dir)
     path = write_still(run, args.out, time=args.time, width=args.width,
@@ -124,7 +124,7 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import run_sweep
+    from .experiments.sweep import run_sweep
 
     path = run_sweep(args.sweep, workers=args.workers, scheduler=args.scheduler, out=args.out,
                      progress=True)
@@ -133,7 +133,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .benchmark import main as bench_main
+    from .experiments.bench import main as bench_main
 
     return bench_main((["--quick"] if args.quick else []) + (["--paper"] if args.paper else []))
 
@@ -199,9 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from .config import ConfigError, StabilityWarning
-    from .errors import SimulationError
-    from .snapshots import RunError
-    from .sweep import SweepError
+    from .engine.errors import SimulationError
+    from .io.snapshot import RunError
+    from .experiments.sweep import SweepError
 
     args = build_parser().parse_args(argv)
     plain_format = warnings.formatwarning

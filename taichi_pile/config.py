@@ -446,7 +446,7 @@ class Config:
     def to_toml(self, path: str | Path | None = None) -> str:
         text = _dump_toml(self.to_dict())
         if path is not None:
-            from .snapshots import write_text_atomic
+            from .io.atomic import write_text_atomic
 
             write_text_atomic(Path(path), text)
         return text

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from taichi_pile import analysis as an
-from taichi_pile.snapshots import Contacts, Snapshot
+from taichi_pile.io.snapshot import Contacts, Snapshot
 
 R = 0.005  # disc radius of the lattices (m)
 

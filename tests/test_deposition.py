@@ -9,7 +9,7 @@ import pytest
 
 import taichi_pile as tp
 from conftest import config
-from taichi_pile.snapshots import RunWriter
+from taichi_pile.io.rundir import RunWriter
 
 N = 40
 

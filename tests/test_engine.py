@@ -10,7 +10,7 @@ import pytest
 
 import taichi_pile as tp
 from conftest import config
-from taichi_pile.benchmark import settling_block
+from taichi_pile.experiments.bench import settling_block
 
 M, G, K = 0.05, 9.81, 1e5
 

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 import taichi_pile as tp
-from taichi_pile.movie import MovieError, write_movie, write_still
-from taichi_pile.render import View
-from taichi_pile.snapshots import RunError, RunWriter
+from taichi_pile.viz.movie import MovieError, write_movie, write_still
+from taichi_pile.viz.render import View
+from taichi_pile.io.rundir import RunError, RunWriter
 
 from test_render import make_contacts, make_snapshot
 
-R = importlib.import_module("taichi_pile.render")
+R = importlib.import_module("taichi_pile.viz.render")
 N_FRAMES = 4
 WIDTH = 160  # 160 x 90 frames: fast to encode
 

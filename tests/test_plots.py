@@ -6,7 +6,7 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import EllipseCollection, LineCollection
 
-from taichi_pile.plots import PlotError, plot_force_network, plot_pile, save_figure
+from taichi_pile.viz.figures import PlotError, plot_force_network, plot_pile, save_figure
 
 from test_render import make_contacts, make_snapshot
 

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 import taichi_pile as tp
-from taichi_pile.render import BACKGROUND, FLOOR, ROTATION_LINE, Camera, RenderError, View
-from taichi_pile.snapshots import Contacts, Snapshot
+from taichi_pile.viz.render import BACKGROUND, FLOOR, ROTATION_LINE, Camera, RenderError, View
+from taichi_pile.io.snapshot import Contacts, Snapshot
 
 SCALE = 800.0  # px per metre of CAMERA
 CAMERA = Camera(x0=-0.2, y0=-0.025, x1=0.2, y1=0.2, width=320, height=180)
 RED = (200.0, 30.0, 40.0)
-R = importlib.import_module("taichi_pile.render")  # the module (tp.render is the function)
+R = importlib.import_module("taichi_pile.viz.render")  # the module (tp.render is the function)
 
 
 def make_snapshot(positions, radii, time=0.0, velocity=None, angle=None, contacts=None, order=None):

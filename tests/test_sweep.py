@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from taichi_pile import sweep as sw
+from taichi_pile.experiments import sweep as sw
 
 TINY = """
 [sweep]

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from .config import Config, ConfigError, StabilityWarning, read_toml
+from ..config import Config, ConfigError, StabilityWarning, read_toml
 
 RESULT_COLUMNS = [
     "seed", "run", "status", "n_discs", "n_pile", "n_apart", "height", "angle_left", "angle_left_err",
@@ -167,8 +167,9 @@ def run_point(base: dict[str, Any], params: dict[str, Any], seed: int, run_dir: 
     """
     import time
 
-    from . import analysis
-    from .snapshots import load_run, write_json_atomic
+    from .. import analysis
+    from ..io.atomic import write_json_atomic
+    from ..io.rundir import load_run
 
     run_dir = Path(run_dir)
     cfg = Config.from_dict(base).with_values(params).replace(seed=int(seed))
@@ -177,7 +178,8 @@ def run_point(base: dict[str, Any], params: dict[str, Any], seed: int, run_dir: 
     if not _complete(run_dir):
         if run_dir.exists():
             shutil.rmtree(run_dir)  # an interrupted run: start it again
-        from . import deposition, runtime
+        from ..engine import runtime
+        from . import deposition
 
         if not runtime._state["initialised"]:
             runtime.init(arch=cfg.arch if cfg.arch != "gpu" else "gpu", threads=threads)
@@ -233,7 +235,7 @@ def result_row(res: dict[str, Any]) -> dict[str, Any]:
 
 
 def write_results(rows: list[dict[str, Any]], keys: list[str], path: Path) -> None:
-    from .snapshots import write_text_atomic
+    from ..io.atomic import write_text_atomic
     import io
 
     buf = io.StringIO()

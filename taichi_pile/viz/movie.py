@@ -20,7 +20,9 @@ from typing import Sequence
 import numpy as np
 
 from .render import RenderError, View, _check_force_network, check_colour_by, render
-from .snapshots import Run, Snapshot, publish, temporary_next_to
+from ..io.atomic import publish, temporary_next_to
+from ..io.rundir import Run
+from ..io.snapshot import Snapshot
 
 MOVIE_FORMATS = (".mp4", ".gif")
 STILL_FORMATS = (".png",)

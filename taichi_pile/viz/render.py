@@ -25,9 +25,9 @@ from typing import Sequence
 import numpy as np
 import taichi as ti
 
-from .config import COLOUR_MODES
-from .runtime import ensure_init
-from .snapshots import Snapshot
+from ..config import COLOUR_MODES
+from ..engine.runtime import ensure_init
+from ..io.snapshot import Snapshot
 
 TILE = 8  # screen tile (pixels) for binning discs and segments
 
@@ -203,7 +203,7 @@ class View:
                 force_scale: float | None = None, show_rotation: bool | None = None) -> "View":
         """The fixed view of a taichi_pile.snapshots.Run (final state + config's drop point)
         or of a list of Snapshot (every disc of every frame)."""
-        from .snapshots import Run
+        from ..io.rundir import Run
 
         if isinstance(run_or_snapshots, Run):
             run = run_or_snapshots

@@ -20,14 +20,14 @@ import numpy as np
 import taichi as ti
 
 from . import runtime
-from .config import C_REFUSE, C_WARN, Config, warn_worst_case
+from ..config import C_REFUSE, C_WARN, Config, warn_worst_case
 from .contacts import ContactTable
 from .errors import (ERR_CONTACT_OVERFLOW, ERR_NEIGHBOUR_OVERFLOW, ERR_NON_FINITE, ERR_STABILITY,
                      CapacityError, ErrorRecord, SimulationError, StabilityError)
 from .forces import DISC, FLOOR, ContactForces, Materials
 from .grid import NeighbourGrid
 from .integrator import gear_correct, gear_predict
-from .snapshots import Contacts, Snapshot
+from ..io.snapshot import Contacts, Snapshot
 from .state import DiscState
 
 __all__ = ["Simulation", "SimulationError", "StabilityError", "CapacityError"]

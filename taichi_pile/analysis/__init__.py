@@ -19,7 +19,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .snapshots import Snapshot
+from ..io.snapshot import Snapshot
 
 # --------------------------------------------------------------------------------------------
 # Groups of discs: the pile and what is apart from it
@@ -1032,7 +1032,7 @@ class _Strided(Sequence):
     """Every stride-th frame of a series; reports the frames read on a progress bar."""
 
     def __init__(self, seq, stride, progress=False):
-        from .progress import ProgressBar
+        from ..progress import ProgressBar
 
         self.seq, self.stride = seq, max(int(stride), 1)
         self.bar = ProgressBar(len(self), label="events", enabled=progress)
@@ -1118,7 +1118,7 @@ def write_analysis(run, out: str | Path | None = None, figures: bool = True, eve
     """Analyse a run and write analysis.json and the figures (rose diagram, normal-force
     distribution, angle fit over the pile, event timeline) into `out` (default: the run
     directory). Returns {"results": the dict, "files": [paths written]}."""
-    from .snapshots import write_json_atomic
+    from ..io.atomic import write_json_atomic
 
     res = analyze_run(run, events=events, stride=stride, progress=progress)
     out = Path(out) if out is not None else Path(run.path)

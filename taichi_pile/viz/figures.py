@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .snapshots import Snapshot, publish, temporary_next_to
+from ..io.atomic import publish, temporary_next_to
+from ..io.snapshot import Snapshot
 
 FIGURE_FORMATS = (".png", ".pdf", ".svg")
 

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config
-from .progress import ProgressBar
-from .snapshots import Run, RunWriter
+from ..config import Config
+from ..progress import ProgressBar
+from ..io.rundir import Run, RunWriter
 
 # Fall time from the drop point, for the ETA only.
 _SETTLE_GUESS = 1.0
@@ -48,8 +48,8 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     (its kernels are compiled already: `sim.reset(cfg)` between runs of one process).
     The returned Run is the same object tp.load_run(out) gives.
     """
-    from . import runtime
-    from .simulation import Simulation
+    from ..engine import runtime
+    from ..engine.simulation import Simulation
 
     cfg = cfg if cfg is not None else Config()
     dep, dt = cfg.deposition, cfg.dt
@@ -152,7 +152,7 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     final = sim.snapshot()
     if writer.manifest["frames"][-1]["time"] != final.time:  # the last frame is the final state
         writer.add_frame(final)
-    from .analysis import discs_apart_from_pile
+    from ..analysis import discs_apart_from_pile
 
     summary = {
         "n_discs": final.n_discs,
@@ -178,6 +178,6 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
 
 
 def _version() -> str:
-    from . import __version__
+    from .. import __version__
 
     return __version__

@@ -11,7 +11,7 @@ The floor is a material of its own (index FLOOR); disc-disc contacts use index D
 
 import taichi as ti
 
-from .config import Material
+from ..config import Material
 from .contacts import DYNAMIC, STATIC
 from .errors import ERR_CONTACT_OVERFLOW
 

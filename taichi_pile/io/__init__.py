@@ -1,0 +1,1 @@
+"""Files: atomic writes, snapshots and frames, run directories, TOML."""

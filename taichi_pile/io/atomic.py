@@ -1,0 +1,56 @@
+"""Atomic files: every file is written to a temporary name in its own directory and renamed
+into place, so an interrupted writer never leaves a half-written file under the real name."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+
+def publish(tmp: str | Path, path: str | Path) -> None:
+    """Rename a finished temporary file onto `path`, with the permissions a new file gets
+    (mkstemp makes its files private to the owner)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
+
+
+def temporary_next_to(path: Path, error: type[Exception], argument: str = "path") -> Path:
+    """Create (and so prove writable) a hidden temporary file next to `path`, for a writer
+    that renames it onto `path` with publish() once the file is complete."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".part{path.suffix}")
+        os.close(fd)
+    except OSError as exc:
+        raise error(f"{argument}: cannot write {path} ({exc.strerror or exc})") from None
+    return Path(tmp)
+
+
+def write_atomic(path: Path, write, binary: bool) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        publish(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    write_atomic(Path(path), lambda fh: fh.write(text), binary=False)
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    write_text_atomic(path, json.dumps(data, indent=2) + "\n")
+
+

@@ -1,0 +1,103 @@
+"""Snapshot and Contacts: the state of every disc at one time, as numpy arrays, and one frame
+file (.npz). Pure numpy: no Taichi here."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .atomic import write_atomic
+
+
+class RunError(ValueError):
+    """A run directory or frame file is missing, incomplete or corrupt. The message names the file."""
+
+
+@dataclass
+class Contacts:
+    """The live contacts of a snapshot, one row each.
+
+    i, j: disc indices (j = -1 for the floor); normal_force (N, >= 0 when clipped) and
+    tangential_force (N, along t = (-n_y, n_x) with n from j to i); overlap delta_n (m);
+    static: True for a static (sticking) contact; delta_t: the static tangential displacement (m).
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    normal_force: np.ndarray
+    tangential_force: np.ndarray
+    overlap: np.ndarray
+    static: np.ndarray
+    delta_t: np.ndarray
+
+    @classmethod
+    def empty(cls) -> "Contacts":
+        z = np.zeros(0)
+        zi = np.zeros(0, dtype=np.int32)
+        return cls(zi, zi.copy(), z, z.copy(), z.copy(), np.zeros(0, dtype=bool), z.copy())
+
+    def __len__(self) -> int:
+        return len(self.i)
+
+
+@dataclass
+class Snapshot:
+    """The state of every disc at one time, as numpy arrays (N discs, M contacts).
+
+    position, velocity, force: (N, 2); angle, omega, radius, mass: (N,); order: (N,) drop order
+    (0 first). force is the total contact force on each disc (gravity not included).
+    """
+
+    time: float
+    position: np.ndarray
+    velocity: np.ndarray
+    angle: np.ndarray
+    omega: np.ndarray
+    radius: np.ndarray
+    mass: np.ndarray
+    order: np.ndarray
+    force: np.ndarray
+    contacts: Contacts = field(default_factory=Contacts.empty)
+    step: int = 0
+
+    @property
+    def n_discs(self) -> int:
+        return len(self.radius)
+
+    def kinetic_energy(self) -> float:
+        ke = 0.5 * np.sum(self.mass * np.sum(self.velocity**2, axis=1))
+        inertia = 0.5 * self.mass * self.radius**2
+        return float(ke + 0.5 * np.sum(inertia * self.omega**2))
+
+    # ---- disk -----------------------------------------------------------------------------
+    def to_npz(self, path: str | Path, precision: str = "f64") -> None:
+        """Write one compressed frame atomically; precision "f32" for display frames."""
+        fdt = np.float32 if precision == "f32" else np.float64
+        arrays: dict[str, Any] = {"time": np.float64(self.time), "step": np.int64(self.step)}
+        for f in fields(self):
+            if f.name in ("time", "step", "contacts"):
+                continue
+            a = np.asarray(getattr(self, f.name))
+            arrays[f.name] = a.astype(fdt) if a.dtype.kind == "f" else a
+        for f in fields(self.contacts):
+            a = np.asarray(getattr(self.contacts, f.name))
+            arrays["contact_" + f.name] = a.astype(fdt) if a.dtype.kind == "f" else a
+        write_atomic(Path(path), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
+
+    @classmethod
+    def from_npz(cls, path: str | Path) -> "Snapshot":
+        path = Path(path)
+        try:
+            with np.load(path) as data:
+                contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
+                kw = {f.name: data[f.name] for f in fields(cls) if f.name not in ("time", "step", "contacts")}
+                return cls(time=float(data["time"]), step=int(data["step"]), contacts=contacts, **kw)
+        except FileNotFoundError:
+            raise RunError(f"{path}: frame file is missing") from None
+        except (OSError, KeyError, ValueError, EOFError) as exc:
+            raise RunError(f"{path}: not a readable snapshot frame ({exc})") from None
+
+

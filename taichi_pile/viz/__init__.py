@@ -1,0 +1,1 @@
+"""Pictures: the off-screen renderer, movies and stills, matplotlib figures."""
