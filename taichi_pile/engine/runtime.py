@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import os
 
-_state: dict = {"initialised": False, "arch": None, "precision": None}
+_state: dict = {"initialised": False, "arch": None, "precision": None, "provisional": False}
 log = logging.getLogger("taichi_pile")
 
 _ARCHES = ("cpu", "cuda", "gpu", "vulkan", "metal")
@@ -25,6 +25,8 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
         raise ValueError(f"arch: must be one of {', '.join(_ARCHES)}; got {arch!r}")
     if precision not in ("f64", "f32"):
         raise ValueError(f"precision: must be 'f64' or 'f32'; got {precision!r}")
+    if _state["initialised"] and _state["provisional"] and (arch, precision) != (_state["requested"], _state["precision"]):
+        _reset()  # only the renderer ran, and it keeps no fields: safe to start again
     if _state["initialised"]:
         if (arch, precision) != (_state["requested"], _state["precision"]):
             raise RuntimeError(
@@ -52,15 +54,38 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
     used = "cpu" if used in ("x64", "arm64") else used
     if arch in ("cuda", "gpu", "vulkan", "metal") and used == "cpu":
         log.warning("arch=%s was requested but Taichi runs on the CPU", arch)
-    _state.update(initialised=True, arch=used, requested=arch, precision=precision)
+    _state.update(initialised=True, arch=used, requested=arch, precision=precision, provisional=False)
     return used
 
 
-def ensure_init(arch: str = "cpu") -> str:
-    """Initialise with defaults unless the user already called init()."""
+def ensure_init(arch: str | None = None) -> str:
+    """Initialise with defaults unless Taichi is initialised already, and return the arch used.
+
+    arch None is the renderer's call: it initialises the CPU provisionally, so that drawing a
+    picture first does not fix the arch of the process; a later init() or Simulation that
+    asks for another arch starts Taichi again (the renderer keeps no fields, so nothing is
+    lost). A Simulation passes its cfg.arch and makes the choice final.
+    """
     if _state["initialised"]:
+        if arch is not None and _state["provisional"]:
+            if arch != _state["requested"]:
+                return init(arch=arch, precision=_state["precision"])
+            _state["provisional"] = False
         return _state["arch"]
-    return init(arch=arch)
+    used = init(arch=arch or "cpu")
+    _state["provisional"] = arch is None
+    return used
+
+
+def is_initialised() -> bool:
+    return bool(_state["initialised"])
+
+
+def _reset() -> None:
+    import taichi as ti
+
+    ti.reset()
+    _state.update(initialised=False, arch=None, precision=None, provisional=False)
 
 
 def current_arch() -> str | None:

@@ -181,7 +181,7 @@ def run_point(base: dict[str, Any], params: dict[str, Any], seed: int, run_dir: 
         from ..engine import runtime
         from . import deposition
 
-        if not runtime._state["initialised"]:
+        if not runtime.is_initialised():
             runtime.init(arch=cfg.arch if cfg.arch != "gpu" else "gpu", threads=threads)
         t0 = time.time()
         deposition.deposit(cfg, out=run_dir, progress=False)
