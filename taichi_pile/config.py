@@ -1,19 +1,26 @@
-"""Configuration: frozen dataclasses, TOML load/save, validation and derived values.
+"""Configuration: frozen dataclasses and their validation, nothing else.
 
 This module imports no Taichi. Every value a user can set lives here, with the paper's run as
 the default (MODEL.md section 7). Validation happens when a Config is built, so a Config that
 exists is a Config that can run; the one error raised names the dotted key and what is allowed.
+The physics the checks use (damping from restitution, the stability index) is in laws.py;
+reading and writing TOML is in io/toml.py. The module is long (about 480 lines) because every
+key a user can set is here, each section a dataclass with its validation, so that the whole
+vocabulary of a configuration can be read in one file.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 import warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
+
+from . import laws
+from .io.toml import read_toml, write_toml
+from .laws import C_REFUSE, CLIPPED_MIN_RESTITUTION, MIN_STEPS_PER_COLLISION
 
 
 class ConfigError(ValueError):
@@ -24,15 +31,10 @@ class StabilityWarning(UserWarning):
     """The time step may become unstable for some contact arrangements (MODEL.md section 6)."""
 
 
-# Gear corrector coefficients (MODEL.md section 5), by the kind of force.
-GEAR_COEFFICIENTS = {
-    "velocity": (19.0 / 90.0, 0.75, 1.0, 0.5, 1.0 / 12.0),  # Poschel & Schwager
-    "position": (19.0 / 120.0, 0.75, 1.0, 0.5, 1.0 / 12.0),  # Allen & Tildesley
-}
-# Per-disc stability index C (MODEL.md section 6): refuse above, warn above.
-C_REFUSE = 0.30
-C_WARN = 0.15
-MIN_STEPS_PER_COLLISION = 20
+# The names a user may choose; what each means lives with the code that implements it
+# (engine/integrator.py for the schemes and corrector tables, viz/colours.py for colourings).
+INTEGRATORS = ("gear5",)
+GEAR_CORRECTORS = ("velocity", "position")
 COLOUR_MODES = ("order", "speed", "displacement", "contact_mode", "size", "fixed")
 
 
@@ -113,82 +115,24 @@ class Material:
     @property
     def zeta(self) -> float:
         """Normal damping ratio whose measured rebound ratio is `restitution`."""
-        return damping_ratio(self.restitution, self.clip_normal)
-
-    def gamma_t_for(self, m_small: float) -> float:
-        """Tangential damping of a pair whose smaller mass is m_small."""
-        if self.gamma_t == "paper":
-            return 2.0 * math.sqrt(m_small * self.k_t)
-        return float(self.gamma_t)
-
-    def gamma_n_for(self, m_eff: float) -> float:
-        return 2.0 * self.zeta * math.sqrt(m_eff * self.k_n)
+        return laws.damping_ratio(self.restitution, self.clip_normal)
 
 
-@dataclass(frozen=True)
-class FloorMaterial:
-    """The medium's own material: any field left unset (None) follows cfg.material."""
-
-    k_n: float | None = None
-    k_t: float | None = None
-    restitution: float | None = None
-    mu_s: float | None = None
-    mu_d: float | None = None
-    eps: float | None = None
-    gamma_t: float | str | None = None
-    clip_normal: bool | None = None
-
-    def resolve(self, material: Material) -> Material:
-        overrides = {f.name: getattr(self, f.name) for f in fields(self)}
-        return dataclasses.replace(material, **{k: v for k, v in overrides.items() if v is not None})
+def _resolve(self, material: Material) -> Material:
+    """The floor's material: every field set here, the rest from `material`."""
+    overrides = {f.name: getattr(self, f.name) for f in fields(self)}
+    return dataclasses.replace(material, **{k: v for k, v in overrides.items() if v is not None})
 
 
-# --------------------------------------------------------------------------------------------
-# Restitution -> damping ratio (MODEL.md section 3)
-# --------------------------------------------------------------------------------------------
-
-
-def rebound_unclipped(zeta: float) -> float:
-    """Rebound ratio of a linear damped oscillator that separates at delta_n = 0."""
-    if zeta <= 0:
-        return 1.0
-    return math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta * zeta))
-
-
-def rebound_clipped(zeta: float) -> float:
-    """Rebound ratio when the contact ends as soon as k delta + gamma v reaches zero.
-
-    Exact solution of m x'' + c x' + k x = 0, x(0) = 0, x'(0) = v0 (underdamped): with
-    theta = omega_d t, the force vanishes where tan(theta) = -2 zeta s / (1 - 2 zeta^2),
-    s = sqrt(1 - zeta^2); the velocity there is
-    x'/v0 = exp(-zeta theta / s) (cos theta - zeta / s sin theta).
-    """
-    if zeta <= 0:
-        return 1.0
-    s = math.sqrt(1.0 - zeta * zeta)
-    theta = math.atan2(2.0 * zeta * s, -(1.0 - 2.0 * zeta * zeta))  # in (0, pi)
-    return -math.exp(-zeta * theta / s) * (math.cos(theta) - zeta / s * math.sin(theta))
-
-
-CLIPPED_MIN_RESTITUTION = rebound_clipped(1.0 - 1e-12)  # e^-2 = 0.1353 at critical damping
-
-
-def damping_ratio(restitution: float, clipped: bool) -> float:
-    """The damping ratio zeta for which the measured rebound ratio equals `restitution`."""
-    e = float(restitution)
-    if e >= 1.0:
-        return 0.0
-    if not clipped:
-        le = math.log(e)
-        return -le / math.sqrt(math.pi**2 + le * le)
-    lo, hi = 0.0, 1.0 - 1e-12  # rebound_clipped falls monotonically on [0, 1)
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if rebound_clipped(mid) > e:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+# The medium's own material: the fields of Material, each unset (None) unless given, so that
+# it follows cfg.material. Made from Material's fields, so a new material parameter is one edit.
+FloorMaterial = dataclasses.make_dataclass(
+    "FloorMaterial",
+    [(f.name, f"{f.type} | None", field(default=None)) for f in fields(Material)],
+    frozen=True,
+    namespace={"resolve": _resolve, "__doc__": "The medium's own material: any field left unset "
+               "(None) follows cfg.material.", "__module__": __name__},
+)
 
 
 # --------------------------------------------------------------------------------------------
@@ -377,8 +321,8 @@ class Config:
         _positive("dt", self.dt)
         if not isinstance(self.rotation, bool):
             _fail("rotation", f"must be true or false, got {self.rotation!r}")
-        _one_of("integrator", self.integrator, ("gear5",))
-        _one_of("gear_corrector", self.gear_corrector, tuple(GEAR_COEFFICIENTS))
+        _one_of("integrator", self.integrator, INTEGRATORS)
+        _one_of("gear_corrector", self.gear_corrector, GEAR_CORRECTORS)
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             _fail("seed", f"must be an integer, got {self.seed!r}")
         _one_of("arch", self.arch, ("cpu", "cuda", "gpu", "vulkan", "metal"))
@@ -391,10 +335,6 @@ class Config:
     @property
     def floor_material(self) -> Material:
         return self.floor.resolve(self.material)
-
-    @property
-    def gear_coefficients(self) -> tuple[float, ...]:
-        return GEAR_COEFFICIENTS[self.gear_corrector]
 
     # ---- updates -------------------------------------------------------------------------
     def replace(self, **changes: Any) -> "Config":
@@ -444,23 +384,8 @@ class Config:
             raise ConfigError(f"{path}: {exc}") from None
 
     def to_toml(self, path: str | Path | None = None) -> str:
-        text = _dump_toml(self.to_dict())
-        if path is not None:
-            from .io.atomic import write_text_atomic
-
-            write_text_atomic(Path(path), text)
-        return text
-
-
-def read_toml(path: Path, what: str, error: type[Exception]) -> dict[str, Any]:
-    """The tables of a TOML file; a missing or malformed file raises `error` naming it."""
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise error(f"{path}: no such {what}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not valid TOML ({exc})") from None
+        """The configuration as TOML text, also written (atomically) to `path` if given."""
+        return write_toml(self.to_dict(), path)
 
 
 # --------------------------------------------------------------------------------------------
@@ -468,50 +393,9 @@ def read_toml(path: Path, what: str, error: type[Exception]) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class TimeStepReport:
-    collision_time: float  # shortest elastic collision time (s), disc-disc or disc-floor
-    steps_per_collision: float
-    c_single: float  # the largest stability index of one static contact
-    c_worst: float  # the largest disc surrounded by the smallest, all contacts static
-    worst_contacts: int
-    dt_max: float  # the largest dt passing both single-contact checks
-
-
-def _contact_c(mat: Material, m_i: float, m_j: float | None, rotation: bool, dt: float) -> float:
-    """Stability index dt (gamma_t + gamma_n) / m_i of one static contact (j None: floor)."""
-    m_small = m_i if m_j is None else min(m_i, m_j)
-    m_eff = m_i if m_j is None else m_i * m_j / (m_i + m_j)
-    g_t = mat.gamma_t_for(m_small)
-    c = dt * (g_t + mat.gamma_n_for(m_eff)) / m_i
-    if rotation:
-        c += dt * 2.0 * g_t / m_i  # gamma_t R^2 / I with I = m R^2 / 2
-    return c
-
-
-def time_step_report(cfg: Config) -> TimeStepReport:
-    dep, dt = cfg.deposition, cfg.dt
-    r_small, r_big = dep.diameters.smallest / 2, dep.diameters.largest / 2
-    m_small, m_big = dep.mass_of(r_small), dep.mass_of(r_big)
-    mat, flo = cfg.material, cfg.floor_material
-    t_disc = math.pi * math.sqrt(m_small / 2 / mat.k_n)
-    t_floor = math.pi * math.sqrt(m_small / flo.k_n)
-    t_c = min(t_disc, t_floor)
-    c_single = max(
-        _contact_c(mat, m_small, m_small, cfg.rotation, dt),
-        _contact_c(mat, m_big, m_small, cfg.rotation, dt),
-        _contact_c(flo, m_small, None, cfg.rotation, dt),
-        _contact_c(flo, m_big, None, cfg.rotation, dt),
-    )
-    n_around = max(1, int(math.pi / math.asin(r_small / (r_big + r_small)) + 1e-9))
-    c_worst = n_around * _contact_c(mat, m_big, m_small, cfg.rotation, dt)
-    dt_max = min(t_c / MIN_STEPS_PER_COLLISION, dt * C_REFUSE / c_single if c_single > 0 else math.inf)
-    return TimeStepReport(t_c, t_c / dt, c_single, c_worst, n_around, dt_max)
-
-
-def check_time_step(cfg: Config) -> TimeStepReport:
+def check_time_step(cfg: Config) -> laws.TimeStepReport:
     """Refuse a dt that is unstable or unresolved for one contact (at validation)."""
-    rep = time_step_report(cfg)
+    rep = laws.time_step_report(cfg)
     if rep.steps_per_collision < MIN_STEPS_PER_COLLISION or rep.c_single > C_REFUSE:
         why = (
             f"only {rep.steps_per_collision:.1f} steps per collision (at least {MIN_STEPS_PER_COLLISION})"
@@ -526,11 +410,11 @@ def check_time_step(cfg: Config) -> TimeStepReport:
     return rep
 
 
-def warn_worst_case(cfg: Config) -> TimeStepReport:
+def warn_worst_case(cfg: Config) -> laws.TimeStepReport:
     """Warn (not refuse) when the worst case of the size distribution could pass C = 0.30:
     the largest disc surrounded by the smallest, all contacts static. Called when a
     Simulation is created, so that it speaks of the configuration actually run."""
-    rep = time_step_report(cfg)
+    rep = laws.time_step_report(cfg)
     if rep.c_worst > C_REFUSE:
         warnings.warn(
             f"dt = {cfg.dt:g} s: the largest disc surrounded by {rep.worst_contacts} of the "
@@ -544,7 +428,7 @@ def warn_worst_case(cfg: Config) -> TimeStepReport:
 
 
 # --------------------------------------------------------------------------------------------
-# dict <-> dataclass, TOML writing
+# dict <-> dataclass
 # --------------------------------------------------------------------------------------------
 
 
@@ -599,32 +483,3 @@ def _from_dict(cls, data: Any, prefix: str):
         if prefix and not str(exc).startswith(prefix):
             raise ConfigError(f"{prefix}{exc}") from None
         raise
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} to TOML")
-
-
-def _dump_toml(data: dict[str, Any], prefix: str = "") -> str:
-    lines = []
-    tables = []
-    for key, value in data.items():
-        if value is None:
-            continue  # unset (e.g. a floor value that follows the discs' material)
-        if isinstance(value, dict):
-            tables.append((key, value))
-        else:
-            lines.append(f"{key} = {_toml_value(value)}")
-    text = "\n".join(lines) + ("\n" if lines else "")
-    for key, value in tables:
-        name = f"{prefix}{key}"
-        text += f"\n[{name}]\n" + _dump_toml(value, f"{name}.")
-    return text

@@ -7,6 +7,7 @@ import warnings
 import pytest
 
 import taichi_pile as tp
+from taichi_pile.engine.simulation import structure
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -27,8 +28,7 @@ def make_sim(_sim_pool):
 
     def make(cfg=None, capacity=8):
         cfg = cfg if cfg is not None else tp.Config()
-        key = (capacity, cfg.rotation, cfg.numerics.kernel_mode, cfg.numerics.max_contacts,
-               cfg.numerics.max_neighbours)
+        key = tuple(structure(cfg, capacity).items())
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             if key in _sim_pool:

@@ -5,8 +5,9 @@ import math
 import pytest
 
 import taichi_pile as tp
-from taichi_pile.config import (damping_ratio, rebound_clipped, rebound_unclipped,
-                                time_step_report, warn_worst_case)
+from taichi_pile.config import warn_worst_case
+from taichi_pile.laws import (damping_ratio, rebound_clipped, rebound_unclipped, tangential_damping,
+                              time_step_report)
 
 
 def test_defaults_are_the_papers_run():
@@ -18,7 +19,7 @@ def test_defaults_are_the_papers_run():
     assert (m.k_n, m.k_t, m.eps, m.restitution, m.mu_s, m.mu_d) == (1e5, 1e5, 1e-2, 0.5, 0.5, 0.4)
     assert c.dt == 1e-5 and c.rotation is False and c.gravity == (0.0, -9.81)
     assert c.floor_material == c.material  # the medium has the discs' properties
-    assert m.gamma_t_for(0.05) == pytest.approx(141.42, abs=0.01)
+    assert tangential_damping(m, 0.05) == pytest.approx(141.42, abs=0.01)
 
 
 def test_toml_round_trip(tmp_path):

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from taichi_pile.config import GEAR_COEFFICIENTS
-from taichi_pile.engine.integrator import gear_correct, gear_predict
+from taichi_pile.engine.integrator import GEAR_COEFFICIENTS, gear_correct, gear_predict
 
 OMEGA = 2 * math.pi
 

@@ -8,6 +8,8 @@ exceptions below with a message that says which disc, why, and what to change.
 
 import taichi as ti
 
+from ..laws import C_REFUSE, C_WARN
+
 ERR_NONE = 0
 ERR_NEIGHBOUR_OVERFLOW = 1
 ERR_CONTACT_OVERFLOW = 2
@@ -35,7 +37,8 @@ class ErrorRecord:
         self.value = ti.field(ti.f64, shape=())
 
     @ti.func
-    def raise_(self, code, disc, value):
+    def record(self, code, disc, value):
+        """Keep (code, disc, value) unless an earlier error is kept already."""
         if self.code[None] == ERR_NONE:  # keep the first error
             self.code[None] = code
             self.disc[None] = disc
@@ -46,3 +49,33 @@ class ErrorRecord:
 
     def clear(self) -> None:
         self.code[None] = ERR_NONE
+
+
+def kernel_error(code: int, disc: int, value: float, *, where: str, n_static: int, dt: float,
+                 rotation: bool, max_neighbours: int, max_contacts: int) -> SimulationError:
+    """The exception for a recorded kernel error: which disc, why, and what to change."""
+    if code == ERR_STABILITY:
+        return StabilityError(
+            f"disc {disc} {where}: stability index C = {value:.3f} > {C_REFUSE} from its "
+            f"{n_static} static contacts (dt * sum of (gamma_t + gamma_n) / m"
+            f"{' + rotation terms' if rotation else ''}); the Gear scheme is unstable there. "
+            f"Use a smaller dt (about {dt * C_WARN / value:.2e} s keeps C below {C_WARN}), "
+            f"a smaller gamma_t{', or rotation = false' if rotation else ''}."
+        )
+    if code == ERR_NEIGHBOUR_OVERFLOW:
+        return CapacityError(
+            f"disc {disc} {where}: its neighbour list is full ({max_neighbours} "
+            f"entries, it needs at least {int(value)}); set numerics.max_neighbours higher "
+            f"or numerics.skin smaller"
+        )
+    if code == ERR_CONTACT_OVERFLOW:
+        return CapacityError(
+            f"disc {disc} {where}: it has {int(value)} contacts to record but its "
+            f"contact-history table holds {max_contacts}; set numerics.max_contacts higher"
+        )
+    if code == ERR_NON_FINITE:
+        return SimulationError(
+            f"disc {disc} {where}: its position is no longer finite (y = {value}); the "
+            f"integration blew up: lower dt"
+        )
+    return SimulationError(f"unknown kernel error {code} for disc {disc} {where}")

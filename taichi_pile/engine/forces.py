@@ -11,12 +11,20 @@ The floor is a material of its own (index FLOOR); disc-disc contacts use index D
 
 import taichi as ti
 
+from .. import laws
 from ..config import Material
 from .contacts import DYNAMIC, STATIC
 from .errors import ERR_CONTACT_OVERFLOW
 
 DISC = 0
 FLOOR = 1
+
+# the formulas of laws.py, compiled as Taichi funcs (one home for each, shared with the checks)
+_reduced_mass = ti.func(laws.reduced_mass)
+_normal_damping = ti.func(laws.normal_damping)
+_paper_tangential_damping = ti.func(laws.paper_tangential_damping)
+_static_rate = ti.func(laws.static_rate)
+_rotation_rate = ti.func(laws.rotation_rate)
 
 
 @ti.data_oriented
@@ -47,7 +55,7 @@ class Materials:
     @ti.func
     def normal(self, p, delta_n, v_n, m_eff):
         """(force applied, force for the friction cap, gamma_n)."""
-        gamma_n = 2.0 * self.zeta[p] * ti.sqrt(m_eff * self.k_n[p])
+        gamma_n = _normal_damping(self.zeta[p], m_eff, self.k_n[p])
         f = self.k_n[p] * delta_n - gamma_n * v_n
         cap = ti.max(f, 0.0)
         if self.clip[p]:
@@ -58,7 +66,7 @@ class Materials:
     def gamma_t_of(self, p, m_small):
         g = self.gamma_t[p]
         if g < 0.0:
-            g = 2.0 * ti.sqrt(m_small * self.k_t[p])
+            g = _paper_tangential_damping(m_small, self.k_t[p])
         return g
 
     @ti.func
@@ -108,25 +116,36 @@ class ContactForces:
         self.max_overlap_ratio = ti.field(ti.f64, shape=())  # overlap / smaller radius
 
     @ti.func
-    def _contact(self, p, i, j, n, delta_n, v_rel, m_i, m_j, r_i, r_j, w_i, w_j, old, new, slot,
-                 table: ti.template(), dt, owns):
-        """One contact of i with j (j = -1: floor, m_j ignored). Returns the force on i, F_t,
-        whether the contact is static (1 or 0) and its gamma_t and gamma_n (the static
-        contacts' share of the stability index). The record is written (to i's slot `slot`
-        of buffer `new`) only if `owns`."""
+    def pair(self, p, n, delta_n, v_rel, m_i, m_j, spin, is_new, mode_old, delta_old, vt_prev, dt):
+        """The laws of one contact of disc i with j at the predicted state (MODEL.md 2-4).
+
+        p: material (DISC, or FLOOR with m_j ignored); n: unit normal from j to i; v_rel:
+        v_i - v_j; spin: R_i w_i + R_j w_j (used with rotation). Returns the force on i, F_t,
+        the new (mode, delta_t), v_t, F_n and the pair's gamma_t and gamma_n.
+        """
         mats = self.materials
         t = ti.Vector([-n[1], n[0]])
         v_n = v_rel.dot(n)
         v_t = v_rel.dot(t)
         if ti.static(self.rotation):
-            v_t -= r_i * w_i + r_j * w_j
+            v_t -= spin
         m_eff = m_i
         m_small = m_i
-        if j >= 0:
-            m_eff = m_i * m_j / (m_i + m_j)
+        if p == DISC:
+            m_eff = _reduced_mass(m_i, m_j)
             m_small = ti.min(m_i, m_j)
         f_n, f_cap, gamma_n = mats.normal(p, delta_n, v_n, m_eff)
         gamma_t = mats.gamma_t_of(p, m_small)
+        f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_old, vt_prev, dt)
+        return f_n * n + f_t * t, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n
+
+    @ti.func
+    def _contact(self, p, i, j, n, delta_n, v_rel, m_i, m_j, spin, old, new, slot,
+                 table: ti.template(), dt, owns):
+        """One contact of i with j (j = -1: floor) with its history record: read from buffer
+        `old`, and written (to i's slot `slot` of buffer `new`) only if `owns`. Returns the force
+        on i, F_t, whether the contact is static (1 or 0) and its gamma_t and gamma_n (the
+        static contacts' share of the stability index)."""
         q = table.find(old, i, j)
         is_new = q < 0
         mode_old = STATIC
@@ -136,10 +155,11 @@ class ContactForces:
             mode_old = ti.cast(table.mode[old, i, q], ti.i32)
             delta_old = table.delta_t[old, i, q]
             vt_prev = table.vt_prev[old, i, q]
-        f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_old, vt_prev, dt)
+        f, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n = self.pair(
+            p, n, delta_n, v_rel, m_i, m_j, spin, is_new, mode_old, delta_old, vt_prev, dt)
         if owns and slot < table.max_contacts:
             table.write(new, i, slot, j, mode, delta_t, v_t, f_n, f_t, delta_n)
-        return f_n * n + f_t * t, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n
+        return f, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n
 
     @ti.func
     def evaluate(self, i, discs: ti.template(), grid: ti.template(), table: ti.template(), errors: ti.template(), dt):
@@ -155,8 +175,7 @@ class ContactForces:
             w_i = discs.omega(i, dt)
         f_i = ti.Vector([0.0, 0.0])
         tau_i = 0.0
-        damp_i = 0.0
-        rot_i = 0.0
+        rate_i = 0.0  # C_i / dt of i's static contacts
         n_static_i = 0
         slot = 0
         deepest = 0.0  # the largest overlap of i's contacts, and per smaller radius
@@ -164,12 +183,11 @@ class ContactForces:
         # the floor y = 0
         delta_f = r_i - x_i[1]
         if delta_f > 0.0:
-            f, f_t, static, gamma_t, gamma_n = self._contact(FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i, m_i, m_i,
-                                                   r_i, 0.0, w_i, 0.0, old, new, slot, table, dt, True)
+            f, f_t, static, gamma_t, gamma_n = self._contact(FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i,
+                                                             m_i, m_i, r_i * w_i, old, new, slot, table, dt, True)
             f_i += f
             tau_i += -r_i * f_t
-            damp_i += static * (gamma_t + gamma_n)
-            rot_i += static * gamma_t
+            rate_i += static * self._stability_rate(gamma_t, gamma_n, m_i)
             n_static_i += static
             slot += 1
             deepest = delta_f
@@ -193,28 +211,27 @@ class ContactForces:
                     w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
                 owns = a == i
                 f, f_t, static, gamma_t, gamma_n = self._contact(DISC, a, b, n, reach - dist,
-                                                       discs.velocity(a, dt) - discs.velocity(b, dt), m_a, m_b,
-                                                       r_a, r_b, w_a, w_b, old, new, slot, table, dt, owns)
+                                                                 discs.velocity(a, dt) - discs.velocity(b, dt), m_a,
+                                                                 m_b, r_a * w_a + r_b * w_b, old, new, slot, table,
+                                                                 dt, owns)
                 if owns:
                     f_i += f
                     slot += 1
                 else:
                     f_i -= f  # Newton's third law, exactly: the owner's force, reversed
                 tau_i += -r_i * f_t  # -R F_t on both discs of a pair
-                damp_i += static * (gamma_t + gamma_n)
-                rot_i += static * gamma_t
+                rate_i += static * self._stability_rate(gamma_t, gamma_n, m_i)
                 n_static_i += static
                 if ti.static(not self.full_lists):  # half lists: j's share, atomically
                     discs.force[j] -= f
                     if ti.static(self.rotation):
                         discs.torque[j] += -r_b * f_t
-                    discs.static_damping[j] += static * ((gamma_t + gamma_n) / m_b
-                                                         + self._rotation_damping(gamma_t, m_b))
+                    discs.stability_rate[j] += static * self._stability_rate(gamma_t, gamma_n, m_b)
                     discs.n_static[j] += static
                 deepest = ti.max(deepest, reach - dist)
                 deepest_ratio = ti.max(deepest_ratio, (reach - dist) / ti.min(r_a, r_b))
         if slot > table.max_contacts:
-            errors.raise_(ERR_CONTACT_OVERFLOW, i, ti.cast(slot, ti.f64))
+            errors.record(ERR_CONTACT_OVERFLOW, i, ti.cast(slot, ti.f64))
             slot = table.max_contacts
         table.count[new, i] = slot
         if deepest > self.max_overlap[None]:
@@ -224,13 +241,13 @@ class ContactForces:
         discs.force[i] += f_i
         if ti.static(self.rotation):
             discs.torque[i] += tau_i
-        discs.static_damping[i] += damp_i / m_i + self._rotation_damping(rot_i, m_i)
+        discs.stability_rate[i] += rate_i
         discs.n_static[i] += n_static_i
 
     @ti.func
-    def _rotation_damping(self, gamma_t_static, m):
-        """gamma_t R^2 / I = 2 gamma_t / m for a disc (I = m R^2 / 2); 0 without rotation."""
-        out = 0.0
+    def _stability_rate(self, gamma_t, gamma_n, m):
+        """One static contact's share of C / dt for a disc of mass m (laws.py)."""
+        rate = _static_rate(gamma_t, gamma_n, m)
         if ti.static(self.rotation):
-            out = 2.0 * gamma_t_static / m
-        return out
+            rate += _rotation_rate(gamma_t, m)
+        return rate

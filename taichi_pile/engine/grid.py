@@ -13,7 +13,7 @@ memory. When the box needs more cells than the capacity, cells are hashed into t
 candidate's own cell is compared, so the result is the same, only slower. A disc whose list is
 full sets the overflow error; the host raises (never a silent drop).
 
-Every loop reads its trip count from the `active` flag, so the same funcs run inside the
+Every loop reads its trip count from the `rebuild_requested` flag, so the same funcs run inside the
 serial many-steps kernel and as guarded top-level parallel loops of the per-step kernel.
 """
 
@@ -51,7 +51,7 @@ class NeighbourGrid:
         self.nx = ti.field(i32, shape=())
         self.n_cells = ti.field(i32, shape=())
         self.hashed = ti.field(i32, shape=())
-        self.active = ti.field(i32, shape=())  # 1 while a build is requested
+        self.rebuild_requested = ti.field(i32, shape=())  # 1: build at the next build() call
         self.builds = ti.field(ti.i64, shape=())
 
     @ti.func
@@ -61,23 +61,23 @@ class NeighbourGrid:
 
     @ti.func
     def build(self, n, discs: ti.template()):
-        """Rebuild the neighbour lists of discs 0..n-1 if `active`, then clear `active`."""
-        m = n * self.active[None]
+        """Rebuild the neighbour lists of discs 0..n-1 if a rebuild is requested, then clear the request."""
+        m = n * self.rebuild_requested[None]
         # (1) bounding box and largest radius
-        if self.active[None]:
+        if self.rebuild_requested[None]:
             self.lo[None] = ti.Vector([1e300, 1e300])
             self.hi[None] = ti.Vector([-1e300, -1e300])
             self.r_max[None] = 0.0
         for i in range(m):
             x = discs.position(i)
             if not (ti.abs(x[0]) < 1e30 and ti.abs(x[1]) < 1e30):  # NaN or runaway
-                self.errors.raise_(ERR_NON_FINITE, i, x[1])
+                self.errors.record(ERR_NON_FINITE, i, x[1])
             ti.atomic_min(self.lo[None][0], x[0])
             ti.atomic_min(self.lo[None][1], x[1])
             ti.atomic_max(self.hi[None][0], x[0])
             ti.atomic_max(self.hi[None][1], x[1])
             ti.atomic_max(self.r_max[None], discs.radius[i])
-        if self.active[None]:
+        if self.rebuild_requested[None]:
             cell = 2.0 * self.r_max[None] + self.skin[None]
             self.cell_size[None] = cell
             ext = self.hi[None] - self.lo[None]
@@ -93,7 +93,7 @@ class NeighbourGrid:
             if n == 0:
                 self.n_cells[None] = 1
         # (2) counting sort
-        for c in range(self.n_cells[None] * self.active[None]):
+        for c in range(self.n_cells[None] * self.rebuild_requested[None]):
             self.cell_count[c] = 0
         for i in range(m):
             rel = (discs.position(i) - self.lo[None]) / self.cell_size[None]
@@ -103,7 +103,7 @@ class NeighbourGrid:
             self.bucket[i] = b
             self.rank[i] = ti.atomic_add(self.cell_count[b], 1)
         ti.loop_config(serialize=True)
-        for c in range(self.n_cells[None] * self.active[None]):
+        for c in range(self.n_cells[None] * self.rebuild_requested[None]):
             if c == 0:
                 self.cell_start[0] = 0
             self.cell_start[c + 1] = self.cell_start[c] + self.cell_count[c]
@@ -113,9 +113,9 @@ class NeighbourGrid:
         for i in range(m):
             self._list_of(i, discs)
             discs.x_build[i] = discs.position(i)
-        if self.active[None]:
+        if self.rebuild_requested[None]:
             self.builds[None] += 1
-            self.active[None] = 0
+            self.rebuild_requested[None] = 0
 
     @ti.func
     def _list_of(self, i, discs: ti.template()):
@@ -149,7 +149,7 @@ class NeighbourGrid:
                                 self.neighbours[i, count] = j
                                 count += 1
                             else:
-                                self.errors.raise_(ERR_NEIGHBOUR_OVERFLOW, i, count + 1.0)
+                                self.errors.record(ERR_NEIGHBOUR_OVERFLOW, i, count + 1.0)
         self.n_neighbours[i] = count
 
     @ti.func

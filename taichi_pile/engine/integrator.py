@@ -7,6 +7,16 @@ same code serves the velocity-dependent (19/90) and position-only (19/120) table
 
 import taichi as ti
 
+# Corrector coefficients c_0..c_4 (MODEL.md section 5), by the kind of force (config key
+# gear_corrector): velocity-dependent forces (Poschel & Schwager, the default) or forces that
+# depend on positions only (Allen & Tildesley).
+GEAR_COEFFICIENTS = {
+    "velocity": (19.0 / 90.0, 0.75, 1.0, 0.5, 1.0 / 12.0),
+    "position": (19.0 / 120.0, 0.75, 1.0, 0.5, 1.0 / 12.0),
+}
+# The number of scaled derivatives each scheme (config key integrator) keeps per coordinate.
+GEAR_VALUES = {"gear5": 5}
+
 
 @ti.func
 def gear_predict(r):

@@ -10,6 +10,11 @@ one kernel launch with serial loops (small systems on the CPU: a launch costs ~1
 whose phases are parallel loops over discs (large systems, GPUs) with full neighbour lists: each
 disc sums the forces on itself, a pair is evaluated from its owner's side so both discs get the
 same numbers, and no float atomics are needed. Both are deterministic.
+
+The module is long (about 450 lines) for one reason: a Taichi kernel is a method of the
+data-oriented object that owns the fields it touches, so the kernels that add discs, step,
+and read back live with the Simulation that owns every field. The physics is in forces.py and
+laws.py, the neighbour search in grid.py, the error messages in errors.py.
 """
 
 
@@ -20,13 +25,14 @@ import numpy as np
 import taichi as ti
 
 from . import runtime
-from ..config import C_REFUSE, C_WARN, Config, warn_worst_case
+from ..config import Config, warn_worst_case
+from ..laws import C_REFUSE, C_WARN
 from .contacts import ContactTable
-from .errors import (ERR_CONTACT_OVERFLOW, ERR_NEIGHBOUR_OVERFLOW, ERR_NON_FINITE, ERR_STABILITY,
-                     CapacityError, ErrorRecord, SimulationError, StabilityError)
+from .errors import (ERR_STABILITY, CapacityError, ErrorRecord, SimulationError, StabilityError,
+                     kernel_error)
 from .forces import DISC, FLOOR, ContactForces, Materials
 from .grid import NeighbourGrid
-from .integrator import gear_correct, gear_predict
+from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predict
 from ..io.snapshot import Contacts, Snapshot
 from .state import DiscState
 
@@ -44,20 +50,18 @@ class Simulation:
         cfg = cfg if cfg is not None else Config()
         self.arch = runtime.ensure_init(cfg.arch)
         warn_worst_case(cfg)
-        self.capacity = int(capacity or cfg.deposition.n_discs)
+        self.capacity = int(capacity if capacity is not None else cfg.deposition.n_discs)
         if self.capacity < 1:
             raise ValueError(f"capacity: must be >= 1, got {capacity}")
+        if GEAR_VALUES[cfg.integrator] != 5:  # the state below holds the 5 values of gear5
+            raise ValueError(f"integrator: {cfg.integrator!r} is not implemented by this engine")
         num = cfg.numerics
-        mode = num.kernel_mode
-        if mode == "auto":
-            mode = "serial" if (self.arch == "cpu" and self.capacity <= num.parallel_above) else "parallel"
-        self.kernel_mode = mode
+        self._structure = structure(cfg, self.capacity, self.arch)
+        mode = self.kernel_mode = self._structure["kernel_mode"]
         self.rotation = cfg.rotation
-        self._n = 0
         self._steps = 0
         self._warned_c = False
 
-        self._structure = _structure(cfg, self.capacity, mode)
         self.errors = ErrorRecord()
         self.discs = DiscState(self.capacity)
         full = mode == "parallel"  # per-disc force sums: deterministic, no atomics
@@ -74,10 +78,9 @@ class Simulation:
 
     def _set_parameters(self, cfg: Config) -> None:
         self.cfg = cfg
-        self.dt = cfg.dt
-        self._dt[None] = cfg.dt
+        self._dt[None] = cfg.dt  # the kernels' copy of cfg.dt
         self._gravity[None] = cfg.gravity
-        self._coef.from_numpy(np.array(cfg.gear_coefficients))
+        self._coef.from_numpy(np.array(GEAR_COEFFICIENTS[cfg.gear_corrector]))
         self.materials.set(DISC, cfg.material)
         self.materials.set(FLOOR, cfg.floor_material)
         self.grid.skin[None] = cfg.numerics.skin
@@ -87,11 +90,10 @@ class Simulation:
         corrector) without recompiling. cfg must keep the structure the kernels were compiled
         for: capacity, rotation, kernel mode, max_contacts, max_neighbours."""
         cfg = cfg if cfg is not None else self.cfg
-        want = _structure(cfg, self.capacity, self.kernel_mode)
+        want = structure(cfg, self.capacity, self.arch)
         if want != self._structure:
             raise ValueError(f"reset: {want} differs from this simulation's {self._structure}; create a new Simulation")
         self._set_parameters(cfg)
-        self._n = 0
         self._steps = 0
         self._warned_c = False
         self._kernel_clear()
@@ -107,7 +109,7 @@ class Simulation:
         self.forces.max_overlap[None] = 0.0
         self.forces.max_overlap_ratio[None] = 0.0
         self._max_c[None] = 0.0
-        self.grid.active[None] = 0
+        self.grid.rebuild_requested[None] = 0
         self.grid.builds[None] = 0
 
     # ---- run-time parameters ---------------------------------------------------------------
@@ -122,8 +124,12 @@ class Simulation:
         self._gravity[None] = (float(gx), float(gy))
 
     @property
+    def dt(self) -> float:
+        return self.cfg.dt
+
+    @property
     def n_discs(self) -> int:
-        return self._n
+        return int(self.discs.n[None])
 
     @property
     def step_count(self) -> int:
@@ -162,7 +168,8 @@ class Simulation:
         of the contacts it starts in, as new contacts), so that the motion is exact from the
         first step (MODEL.md section 5).
         """
-        if self._n >= self.capacity:
+        i = self.n_discs
+        if i >= self.capacity:
             raise CapacityError(
                 f"the simulation holds at most {self.capacity} discs (capacity); create it with "
                 f"Simulation(cfg, capacity=...) or a larger deposition.n_discs"
@@ -176,7 +183,6 @@ class Simulation:
             raise ValueError(f"mass: must be positive, got {mass}")
         if not all(math.isfinite(v) for v in (x, y, vx, vy, omega, angle)):
             raise ValueError("position, velocity, omega and angle must be finite numbers")
-        i = self._n
         if i:
             ratio = float(self._kernel_deepest_overlap(x, y, float(radius)))
             if ratio > 0.05:
@@ -185,7 +191,6 @@ class Simulation:
                     f"smaller radius: the contact starts with a large repulsive force",
                     RuntimeWarning, stacklevel=2)
         self._kernel_add(i, x, y, vx, vy, float(angle), float(omega), float(radius), m)
-        self._n += 1
         return i
 
     @ti.kernel
@@ -229,21 +234,14 @@ class Simulation:
         d.gear_phi[i] = p
         self.table.count[self.table.parity[None], i] = 0
         d.n[None] = i + 1
-        self.grid.active[None] = 1  # the new disc needs neighbours
+        self.grid.rebuild_requested[None] = 1  # the new disc needs neighbours
 
     @ti.func
     def _new_contact_force(self, p, delta_n, n, v_rel, m_i, m_j, spin, dt):
-        """Force on a disc from a contact that starts now; spin = R_i w_i + R_j w_j."""
-        mats = self.materials
-        t = ti.Vector([-n[1], n[0]])
-        m_eff = m_i * m_j / (m_i + m_j) if p == DISC else m_i
-        f_n, f_cap, gamma_n = mats.normal(p, delta_n, v_rel.dot(n), m_eff)
-        v_t = v_rel.dot(t)
-        if ti.static(self.rotation):
-            v_t -= spin
-        gamma_t = mats.gamma_t_of(p, ti.min(m_i, m_j))
-        f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, True, 0, 0.0, 0.0, dt)
-        return f_n * n + f_t * t, f_t
+        """Force on a disc from a contact that starts now, and its F_t (for the torque)."""
+        f, f_t, _mode, _delta_t, _v_t, _f_n, _g_t, _g_n = self.forces.pair(
+            p, n, delta_n, v_rel, m_i, m_j, spin, True, 0, 0.0, 0.0, dt)
+        return f, f_t
 
     # ---- the phases --------------------------------------------------------------------------
     @ti.func
@@ -256,7 +254,7 @@ class Simulation:
                 self.discs.gear_phi[i] = gear_predict(self.discs.gear_phi[i])
             moved = self.discs.position(i) - self.discs.x_build[i]
             if moved.dot(moved) > half_skin2:
-                self.grid.active[None] = 1
+                self.grid.rebuild_requested[None] = 1
 
     @ti.func
     def _phase_forces(self, n):
@@ -264,7 +262,7 @@ class Simulation:
         for i in range(n):
             self.discs.force[i] = ti.Vector([0.0, 0.0])
             self.discs.torque[i] = 0.0
-            self.discs.static_damping[i] = 0.0
+            self.discs.stability_rate[i] = 0.0
             self.discs.n_static[i] = 0
         for i in range(n):
             self.forces.evaluate(i, self.discs, self.grid, self.table, self.errors, dt)
@@ -282,13 +280,13 @@ class Simulation:
             if ti.static(self.rotation):
                 alpha = ti.Vector([self.discs.torque[i] / self.discs.inertia[i]])
                 self.discs.gear_phi[i] = gear_correct(self.discs.gear_phi[i], half_dt2 * alpha, c)
-            c_i = dt * self.discs.static_damping[i]
+            c_i = dt * self.discs.stability_rate[i]
             if c_i > self._max_c[None]:
                 old = ti.atomic_max(self._max_c[None], c_i)
                 if c_i > old:
                     self._max_c_disc[None] = i
                 if c_i > C_REFUSE:
-                    self.errors.raise_(ERR_STABILITY, i, c_i)
+                    self.errors.record(ERR_STABILITY, i, c_i)
 
     @ti.func
     def _step(self, n):
@@ -317,7 +315,7 @@ class Simulation:
 
     @ti.kernel
     def _kernel_rebuild(self):
-        self.grid.active[None] = 1
+        self.grid.rebuild_requested[None] = 1
         self.grid.build(self.discs.n[None], self.discs)
 
     # ---- stepping ----------------------------------------------------------------------------
@@ -331,7 +329,7 @@ class Simulation:
         steps = int(steps)
         if steps < 0:
             raise ValueError(f"steps: must be >= 0, got {steps}")
-        if steps == 0 or self._n == 0:
+        if steps == 0 or self.n_discs == 0:
             self._steps += steps
             return
         if self.kernel_mode == "serial":
@@ -354,13 +352,13 @@ class Simulation:
 
     def rebuild_neighbours(self) -> None:
         """Rebuild the neighbour lists now from the current positions (diagnostics, tests)."""
-        if self._n:
+        if self.n_discs:
             self._kernel_rebuild()
             self._check()
 
     def neighbour_pairs(self) -> np.ndarray:
         """The (i, j) pairs, i < j, of the current neighbour lists."""
-        return self.grid.pairs(self._n)
+        return self.grid.pairs(self.n_discs)
 
     def _check(self) -> None:
         code, disc, value = self.errors.read()
@@ -377,39 +375,15 @@ class Simulation:
                 )
             return
         self.errors.clear()
-        where = f"at t = {self.time:.5f} s (step {self._steps})"
-        if code == ERR_STABILITY:
-            n_static = int(self.discs.n_static[disc])
-            raise StabilityError(
-                f"disc {disc} {where}: stability index C = {value:.3f} > {C_REFUSE} from its "
-                f"{n_static} static contacts (dt * sum of (gamma_t + gamma_n) / m"
-                f"{' + rotation terms' if self.rotation else ''}); the Gear scheme is unstable there. "
-                f"Use a smaller dt (about {self.dt * C_WARN / value:.2e} s keeps C below {C_WARN}), "
-                f"a smaller gamma_t{', or rotation = false' if self.rotation else ''}."
-            )
-        if code == ERR_NEIGHBOUR_OVERFLOW:
-            raise CapacityError(
-                f"disc {disc} {where}: its neighbour list is full ({self.grid.max_neighbours} "
-                f"entries, it needs at least {int(value)}); set numerics.max_neighbours higher "
-                f"or numerics.skin smaller"
-            )
-        if code == ERR_CONTACT_OVERFLOW:
-            raise CapacityError(
-                f"disc {disc} {where}: it has {int(value)} contacts to record but its "
-                f"contact-history table holds {self.table.max_contacts}; set "
-                f"numerics.max_contacts higher"
-            )
-        if code == ERR_NON_FINITE:
-            raise SimulationError(
-                f"disc {disc} {where}: its position is no longer finite (y = {value}); the "
-                f"integration blew up: lower dt"
-            )
-        raise SimulationError(f"unknown kernel error {code} for disc {disc} {where}")
+        n_static = int(self.discs.n_static[disc]) if 0 <= disc < self.capacity else 0
+        raise kernel_error(code, disc, value, where=f"at t = {self.time:.5f} s (step {self._steps})",
+                           n_static=n_static, dt=self.dt, rotation=self.rotation,
+                           max_neighbours=self.grid.max_neighbours, max_contacts=self.table.max_contacts)
 
     # ---- reading back ------------------------------------------------------------------------
     def snapshot(self) -> Snapshot:
         """The current state as numpy arrays (tp.Snapshot), contacts included."""
-        n = self._n
+        n = self.n_discs
         d = self.discs.read(n, self.dt)
         c = self.table.read(n)
         return Snapshot(
@@ -422,7 +396,7 @@ class Simulation:
 
     def contact_count(self) -> int:
         """How many contacts (disc-disc and disc-floor) are live now; cheap."""
-        return int(self._kernel_contact_count()) if self._n else 0
+        return int(self._kernel_contact_count()) if self.n_discs else 0
 
     @ti.kernel
     def _kernel_contact_count(self) -> ti.i32:
@@ -432,14 +406,15 @@ class Simulation:
             total += self.table.count[p, i]
         return total
 
-    def first_overlap(self, position, radius: float) -> int:
-        """The index of a disc that a disc of `radius` at `position` would overlap, or -1."""
-        if self._n == 0:
+    def overlapping_disc(self, position, radius: float) -> int:
+        """The newest disc (the highest index) that a disc of `radius` at `position` would
+        overlap, or -1 if there is none."""
+        if self.n_discs == 0:
             return -1
-        return int(self._kernel_first_overlap(float(position[0]), float(position[1]), float(radius)))
+        return int(self._kernel_overlapping_disc(float(position[0]), float(position[1]), float(radius)))
 
     @ti.kernel
-    def _kernel_first_overlap(self, x: ti.f64, y: ti.f64, r: ti.f64) -> ti.i32:
+    def _kernel_overlapping_disc(self, x: ti.f64, y: ti.f64, r: ti.f64) -> ti.i32:
         hit = -1
         for j in range(self.discs.n[None]):
             d = ti.Vector([x, y]) - self.discs.position(j)
@@ -460,7 +435,7 @@ class Simulation:
 
     def kinetic_energy(self) -> float:
         """Total kinetic energy (J), translational plus rotational."""
-        if self._n == 0:
+        if self.n_discs == 0:
             return 0.0
         return float(self._kernel_kinetic_energy())
 
@@ -478,8 +453,17 @@ class Simulation:
 
 
 
-def _structure(cfg: Config, capacity: int, kernel_mode: str) -> dict:
+def kernel_mode_for(cfg: Config, capacity: int, arch: str) -> str:
+    """numerics.kernel_mode with "auto" resolved: serial on the CPU up to parallel_above discs."""
+    num = cfg.numerics
+    if num.kernel_mode != "auto":
+        return num.kernel_mode
+    return "serial" if (arch == "cpu" and capacity <= num.parallel_above) else "parallel"
+
+
+def structure(cfg: Config, capacity: int, arch: str | None = None) -> dict:
     """What the compiled kernels depend on: two Simulations with equal structure can share a
-    reset() instead of a recompilation."""
-    return {"capacity": capacity, "rotation": cfg.rotation, "kernel_mode": kernel_mode,
+    reset() instead of a recompilation (the tests' pool of worlds is keyed by it)."""
+    arch = arch or runtime.current_arch() or "cpu"
+    return {"capacity": capacity, "rotation": cfg.rotation, "kernel_mode": kernel_mode_for(cfg, capacity, arch),
             "max_contacts": cfg.numerics.max_contacts, "max_neighbours": cfg.numerics.max_neighbours}

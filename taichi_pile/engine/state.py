@@ -1,4 +1,8 @@
-"""Disc state: SoA Taichi fields with a capacity fixed at start. Data only, no physics.
+"""Disc state: Taichi fields with a capacity fixed at start. Data only, no physics.
+
+Each quantity is its own field (structure of arrays across quantities); within the Gear
+state a disc's 5 x 2 matrix is stored contiguously (an array of matrices), since the predictor
+and the corrector read and write all ten values of a disc at once.
 
 Disc k is the k-th disc added (its stable id and its drop order); discs are only ever appended,
 so index k names the same disc for the whole run and in every snapshot.
@@ -24,11 +28,11 @@ class DiscState:
         self.inertia = ti.field(f64)
         self.force = ti.Vector.field(2, f64)  # total contact force of the last evaluation
         self.torque = ti.field(f64)
-        self.static_damping = ti.field(f64)  # sum over static contacts of gamma / m (section 6)
+        self.stability_rate = ti.field(f64)  # C_i / dt: sum over static contacts of gamma / m (section 6)
         self.n_static = ti.field(i32)
         self.x_build = ti.Vector.field(2, f64)  # position at the last neighbour-list build
         for f in (self.gear, self.gear_phi, self.radius, self.mass, self.inertia, self.force,
-                  self.torque, self.static_damping, self.n_static, self.x_build):
+                  self.torque, self.stability_rate, self.n_static, self.x_build):
             ti.root.dense(ti.i, self.capacity).place(f)
         self.n = ti.field(i32, shape=())  # live discs
 

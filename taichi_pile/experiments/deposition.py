@@ -1,8 +1,10 @@
 """The paper's experiment (MODEL.md section 7): discs dropped one by one until a pile forms.
 
-deposit() drives a Simulation between events counted in time steps (no float drift): a release,
-a snapshot, a settling check. Snapshots go to a run directory (snapshots.py) as they are taken;
-the run is marked complete only after the final state and summary.json are written.
+deposit() drives a Simulation from event to event, every event counted in time steps (no float
+drift), the way HOOMD's writers run on triggers: a release of the next disc, a snapshot written
+to the run directory, a settling check. Between events the engine runs without Python work.
+The run directory (io/rundir.py) is marked complete only after the final state and
+summary.json are written.
 """
 
 from __future__ import annotations
@@ -11,16 +13,17 @@ import math
 import platform
 import time
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..config import Config
-from ..progress import ProgressBar
 from ..io.rundir import Run, RunWriter
+from ..progress import ProgressBar
 
-# Fall time from the drop point, for the ETA only.
-_SETTLE_GUESS = 1.0
+# The time a disc takes to fall from the drop point and come to rest, for the ETA only.
+_FALL_TIME_GUESS = 1.0
 # While the drop point is occupied, try again after this many steps.
 _BLOCKED_RETRY = 20
 
@@ -35,8 +38,22 @@ def release_plan(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     return diameters, offsets
 
 
-def _steps(seconds: float, dt: float) -> int:
+def steps_of(seconds: float, dt: float) -> int:
+    """A period in whole time steps (at least one)."""
     return max(1, int(round(seconds / dt)))
+
+
+@dataclass(frozen=True)
+class Periodic:
+    """A trigger that fires on every step divisible by `period`."""
+
+    period: int
+
+    def fires(self, step: int) -> bool:
+        return step % self.period == 0
+
+    def next_after(self, step: int) -> int:
+        return (step // self.period + 1) * self.period
 
 
 def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", progress: bool = True,
@@ -48,136 +65,166 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     (its kernels are compiled already: `sim.reset(cfg)` between runs of one process).
     The returned Run is the same object tp.load_run(out) gives.
     """
-    from ..engine import runtime
     from ..engine.simulation import Simulation
 
     cfg = cfg if cfg is not None else Config()
-    dep, dt = cfg.deposition, cfg.dt
-    diameters, offsets = release_plan(cfg)
     sim = simulation if simulation is not None else Simulation(cfg)
-    if sim.n_discs or sim.capacity < dep.n_discs or sim.cfg != cfg:
+    if sim.n_discs or sim.capacity < cfg.deposition.n_discs or sim.cfg != cfg:
         raise ValueError("simulation: must be empty, hold n_discs discs and run this cfg "
                          "(pass simulation.reset(cfg))")
+    writer = RunWriter(out, manifest=_manifest(cfg, sim))
+    _Deposition(cfg, sim, writer, progress).run()
+    return Run(out)
+
+
+class _Deposition:
+    """The state of one deposition between events: what has been released and when, whether
+    the drop point is blocked, and when the final settling must end."""
+
+    def __init__(self, cfg: Config, sim, writer: RunWriter, progress: bool):
+        self.cfg, self.sim, self.writer = cfg, sim, writer
+        dep, dt = cfg.deposition, cfg.dt
+        self.dep = dep
+        self.diameters, self.offsets = release_plan(cfg)
+        self.snapshots = Periodic(steps_of(cfg.output.snapshot_every, dt))
+        self.checks = Periodic(steps_of(dep.settle_check, dt))
+        self.interval = steps_of(dep.interval, dt)
+        self.max_wait = steps_of(dep.max_wait, dt)
+        self.final_cap = int(round(dep.final_settle_max / dt))
+        self.released = 0
+        self.last_release = 0
+        self.blocked_since: int | None = None  # step since which the drop point is occupied
+        self.stopped_early: str | None = None
+        self.settled = False
+        self.disc_steps = 0
+        self.by_time = dep.release == "interval"  # progress in simulated time, else in discs
+        total = (dep.n_discs - 1) * dep.interval + _FALL_TIME_GUESS if self.by_time else dep.n_discs
+        self.bar = ProgressBar(total, label="deposition", enabled=progress)
+
+    # ---- the loop --------------------------------------------------------------------------
+    def run(self) -> None:
+        sim = self.sim
+        wall0 = time.perf_counter()
+        end_step = None
+        while True:
+            step = sim.step_count
+            if self._releasing() and self._release_due(step):
+                self._release()
+            all_out = not self._releasing()
+            if self.snapshots.fires(step):
+                self.writer.add_frame(sim.snapshot())
+            if all_out:
+                end_step = step + self.final_cap if end_step is None else end_step
+                if self.checks.fires(step) and step > self.last_release and self._is_settled():
+                    self.settled = True
+                    break
+                if step >= end_step:
+                    break
+            target = self._next_event(step, all_out)
+            n_before = sim.n_discs
+            sim.advance(target - step)
+            self.disc_steps += n_before * (target - step)
+            self._progress(time.perf_counter() - wall0)
+        wall = time.perf_counter() - wall0
+        self.bar.close(self._status())
+        final = sim.snapshot()
+        if self.writer.last_frame_time != final.time:  # the last frame is the final state
+            self.writer.add_frame(final)
+        self.writer.finish(final, self._summary(final, wall))
+
+    def _releasing(self) -> bool:
+        return self.released < self.dep.n_discs and self.stopped_early is None
+
+    def _release_due(self, step: int) -> bool:
+        if self.blocked_since is not None:
+            return True
+        if self.by_time:
+            return step >= self.released * self.interval
+        return self.released == 0 or (
+            self.checks.fires(step) and (step - self.last_release >= self.max_wait or self._is_settled()))
+
+    def _next_event(self, step: int, all_out: bool) -> int:
+        """The next step at which something happens: a snapshot, a check, a release."""
+        targets = [self.snapshots.next_after(step), self.checks.next_after(step)]
+        if not all_out and self.blocked_since is not None:
+            targets.append(step + _BLOCKED_RETRY)
+        elif not all_out and self.by_time:
+            targets.append(self.released * self.interval)
+        return min(t for t in targets if t > step)
+
+    # ---- events ----------------------------------------------------------------------------
+    def _release(self) -> None:
+        """Release the next disc if the drop point is clear; else note since when it is blocked."""
+        sim, k = self.sim, self.released
+        x0, h0 = self.dep.drop_point
+        r = self.diameters[k] / 2
+        where = (x0 + self.offsets[k], h0)
+        blocker = sim.overlapping_disc(where, r)
+        if blocker >= 0:  # the previous disc has not fallen clear yet, or the pile is this high
+            if self.blocked_since is None:
+                self.blocked_since = sim.step_count
+            if sim.step_count - self.blocked_since >= self.max_wait:
+                self.stopped_early = (f"disc {k} could not be released: disc {blocker} has "
+                                      f"occupied the drop point for {self.dep.max_wait} s (the pile "
+                                      f"reached h0 = {h0} m); raise deposition.drop_point")
+                warnings.warn(self.stopped_early, RuntimeWarning, stacklevel=4)
+            return
+        self.blocked_since = None
+        sim.add_disc(position=where, radius=r)
+        self.released += 1
+        self.last_release = sim.step_count
+
+    def _is_settled(self) -> bool:
+        sim = self.sim
+        return sim.n_discs > 0 and sim.kinetic_energy() / sim.n_discs < self.dep.settle_energy
+
+    # ---- reporting -------------------------------------------------------------------------
+    def _status(self) -> str:
+        return f"t = {self.sim.time:7.2f} s  discs {self.released}/{self.dep.n_discs}"
+
+    def _progress(self, wall: float) -> None:
+        rate = self.sim.step_count / wall if wall > 0 else 0.0
+        done = self.sim.time if self.by_time else self.released
+        self.bar.update(done, f"{self._status()}  {rate:,.0f} steps/s")
+
+    def _summary(self, final, wall: float) -> dict:
+        from ..analysis import discs_apart_from_pile
+
+        sim = self.sim
+        return {
+            "n_discs": final.n_discs,
+            "simulated_time": sim.time,
+            "steps": sim.step_count,
+            "wall_time_s": wall,
+            "disc_steps": self.disc_steps,
+            "disc_steps_per_s": self.disc_steps / wall if wall > 0 else math.nan,
+            "steps_per_s": sim.step_count / wall if wall > 0 else math.nan,
+            "settled": self.settled,
+            "final_kinetic_energy": final.kinetic_energy(),
+            "max_overlap_m": sim.max_overlap,
+            "max_overlap_ratio": sim.max_overlap_ratio,
+            "max_stability_index": sim.max_stability_index,
+            "discs_apart_from_pile": discs_apart_from_pile(final),
+            "neighbour_builds": sim.neighbour_builds,
+            "kernel_mode": sim.kernel_mode,
+            "frames": self.writer.frame_count,
+            "stopped_early": self.stopped_early,
+        }
+
+
+def _manifest(cfg: Config, sim) -> dict:
+    """What a run directory records about how it was made."""
     import taichi as ti
 
-    writer = RunWriter(out, manifest={
+    from .. import __version__
+    from ..engine import runtime
+
+    return {
         "config": cfg.to_dict(),
-        "versions": {"taichi_pile": _version(), "taichi": ".".join(map(str, ti.__version__)),
+        "versions": {"taichi_pile": __version__, "taichi": ".".join(map(str, ti.__version__)),
                      "numpy": np.__version__, "python": platform.python_version()},
         "arch": runtime.current_arch(),
         "precision": runtime.precision(),
         "kernel_mode": sim.kernel_mode,
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-    })
-
-    interval = _steps(dep.interval, dt)
-    snap_every = _steps(cfg.output.snapshot_every, dt)
-    check_every = _steps(dep.settle_check, dt)
-    max_wait = _steps(dep.max_wait, dt)
-    final_cap = int(round(dep.final_settle_max / dt))
-    x0, h0 = dep.drop_point
-    energy_limit = dep.settle_energy
-
-    expected = (dep.n_discs - 1) * dep.interval + _SETTLE_GUESS if dep.release == "interval" else None
-    bar = ProgressBar(expected or dep.n_discs, label="deposition", enabled=progress)
-    wall0 = time.perf_counter()
-    disc_steps = 0
-    released = 0
-    last_release = 0
-    settled = False
-    blocked_since = None
-    stopped_early = None
-
-    def release() -> None:
-        """Release the next disc if the drop point is clear; else note since when it is blocked."""
-        nonlocal released, last_release, blocked_since, stopped_early
-        r = diameters[released] / 2
-        where = (x0 + offsets[released], h0)
-        blocker = sim.first_overlap(where, r)
-        if blocker >= 0:  # the previous disc has not fallen clear yet, or the pile is this high
-            blocked_since = sim.step_count if blocked_since is None else blocked_since
-            if sim.step_count - blocked_since >= max_wait:
-                stopped_early = (f"disc {released} could not be released: disc {blocker} has "
-                                 f"occupied the drop point for {dep.max_wait} s (the pile reached "
-                                 f"h0 = {h0} m); raise deposition.drop_point")
-                warnings.warn(stopped_early, RuntimeWarning, stacklevel=3)
-            return
-        blocked_since = None
-        sim.add_disc(position=where, radius=r)
-        released += 1
-        last_release = sim.step_count
-
-    def is_settled() -> bool:
-        return sim.n_discs > 0 and sim.kinetic_energy() / sim.n_discs < energy_limit
-
-    end_step = None
-    while True:
-        step = sim.step_count
-        if released < dep.n_discs and stopped_early is None:
-            if dep.release == "interval":
-                due = step >= released * interval or blocked_since is not None
-            else:
-                due = released == 0 or blocked_since is not None or (
-                    step % check_every == 0 and (step - last_release >= max_wait or is_settled()))
-            if due:
-                release()
-        all_out = released == dep.n_discs or stopped_early is not None
-        if step % snap_every == 0:
-            writer.add_frame(sim.snapshot())
-        if all_out:
-            if end_step is None:
-                end_step = step + final_cap
-            if step % check_every == 0 and step > last_release and is_settled():
-                settled = True
-                break
-            if step >= end_step:
-                break
-        # advance to the next event: a snapshot, a check, a release
-        targets = [(step // snap_every + 1) * snap_every, (step // check_every + 1) * check_every]
-        if not all_out and blocked_since is not None:
-            targets.append(step + _BLOCKED_RETRY)
-        elif not all_out and dep.release == "interval":
-            targets.append(released * interval)
-        target = min(t for t in targets if t > step)
-        n_before = sim.n_discs
-        sim.advance(target - step)
-        disc_steps += n_before * (target - step)
-        wall = time.perf_counter() - wall0
-        rate = sim.step_count / wall if wall > 0 else 0.0
-        done = sim.time if expected else released
-        bar.update(done, f"t = {sim.time:7.2f} s  discs {released}/{dep.n_discs}  {rate:,.0f} steps/s")
-    wall = time.perf_counter() - wall0
-    bar.close(f"t = {sim.time:7.2f} s  discs {released}/{dep.n_discs}")
-
-    final = sim.snapshot()
-    if writer.manifest["frames"][-1]["time"] != final.time:  # the last frame is the final state
-        writer.add_frame(final)
-    from ..analysis import discs_apart_from_pile
-
-    summary = {
-        "n_discs": final.n_discs,
-        "simulated_time": sim.time,
-        "steps": sim.step_count,
-        "wall_time_s": wall,
-        "disc_steps": disc_steps,
-        "disc_steps_per_s": disc_steps / wall if wall > 0 else math.nan,
-        "steps_per_s": sim.step_count / wall if wall > 0 else math.nan,
-        "settled": settled,
-        "final_kinetic_energy": final.kinetic_energy(),
-        "max_overlap_m": sim.max_overlap,
-        "max_overlap_ratio": sim.max_overlap_ratio,
-        "max_stability_index": sim.max_stability_index,
-        "discs_apart_from_pile": discs_apart_from_pile(final),
-        "neighbour_builds": sim.neighbour_builds,
-        "kernel_mode": sim.kernel_mode,
-        "frames": len(writer.manifest["frames"]),
-        "stopped_early": stopped_early,
     }
-    writer.finish(final, summary)
-    return Run(out)
-
-
-def _version() -> str:
-    from .. import __version__
-
-    return __version__

@@ -51,6 +51,16 @@ class RunWriter:
         write_json_atomic(self.path / "manifest.json", self.manifest)
         self._manifest_written = time.monotonic()
 
+    @property
+    def frame_count(self) -> int:
+        return len(self.manifest["frames"])
+
+    @property
+    def last_frame_time(self) -> float | None:
+        """The simulated time of the newest frame written, or None before the first."""
+        frames = self.manifest["frames"]
+        return frames[-1]["time"] if frames else None
+
     def add_frame(self, snap: Snapshot) -> None:
         name = f"frames/{len(self.manifest['frames']):06d}.npz"
         snap.to_npz(self.path / name, precision="f32")
