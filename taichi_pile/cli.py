@@ -133,9 +133,9 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .experiments.bench import main as bench_main
+    from .experiments.bench import run
 
-    return bench_main((["--quick"] if args.quick else []) + (["--paper"] if args.paper else []))
+    return run(args)
 
 
 # ---- parser ----------------------------------------------------------------------------------
@@ -190,9 +190,10 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--out", help="sweep directory (default: from the sweep file)")
     w.set_defaults(func=cmd_sweep)
 
-    b = sub.add_parser("bench", help="print engine throughput (disc-steps per second)")
-    b.add_argument("--quick", action="store_true", help="N = 600 only")
-    b.add_argument("--paper", action="store_true", help="also time the full paper run (minutes)")
+    from .experiments.bench import add_arguments as add_bench_arguments
+
+    b = sub.add_parser("bench", help="print engine throughput on a dense bed and the paper run")
+    add_bench_arguments(b)
     b.set_defaults(func=cmd_bench)
     return p
 

@@ -168,14 +168,29 @@ def test_parallel_kernel_full_lists_match_brute_force(make_sim):
     assert sim.grid.n_neighbours.to_numpy()[:300].sum() == 2 * len(got)
 
 
-def test_parallel_kernel_is_deterministic(make_sim):
-    """Full lists and per-disc sums: no float atomics, so two runs agree to the last bit."""
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+def test_reruns_are_bit_identical_on_a_dense_bed(make_sim, mode):
+    """10,000 discs of the dense bed, on all threads: two runs agree to the last bit. Per-disc
+    sums need no float atomics, and the lists are sorted by disc index within each grid
+    bucket, so the order of every sum is the same whatever order the threads took."""
+    from taichi_pile.experiments.bench import dense_bed
+
+    bed = dense_bed(10_000)
+    order = np.random.default_rng(0).permutation(10_000)  # every grid cell mixes both threads' discs
+    bed = {k: v[order] for k, v in bed.items()}
     runs = []
-    for _ in range(2):
-        sim = make_sim(config(numerics=dict(kernel_mode="parallel")), capacity=128)
-        runs.append(settled_block(sim, 100, steps=5000))
-    assert np.array_equal(runs[0].position, runs[1].position)
-    assert np.array_equal(runs[0].contacts.delta_t, runs[1].contacts.delta_t)
+    for _ in range(3):
+        sim = make_sim(config(numerics=dict(kernel_mode=mode)), capacity=10_000)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            sim.add_discs(**bed)
+            sim.advance(300)
+        runs.append(sim.snapshot())
+    assert sim.neighbour_builds >= 1 and len(runs[0].contacts) > 15_000
+    for other in runs[1:]:
+        for name in ("position", "velocity", "force"):
+            assert np.array_equal(getattr(runs[0], name), getattr(other, name)), name
+        assert np.array_equal(runs[0].contacts.delta_t, other.contacts.delta_t)
 
 
 def test_serial_and_parallel_kernels_agree(make_sim):

@@ -109,6 +109,11 @@ class NeighbourGrid:
             self.cell_start[c + 1] = self.cell_start[c] + self.cell_count[c]
         for i in range(m):
             self.sorted_ids[self.cell_start[self.bucket[i]] + self.rank[i]] = i
+        if ti.static(self.full):
+            # parallel ranks come in thread order: sort each bucket by disc index, so that the
+            # lists, and with them the order of every force sum, are the same on every run
+            for c in range(self.n_cells[None] * self.rebuild_requested[None]):
+                self._sort_bucket(self.cell_start[c], self.cell_start[c + 1])
         # (3) neighbour lists
         for i in range(m):
             self._list_of(i, discs)
@@ -116,6 +121,17 @@ class NeighbourGrid:
         if self.rebuild_requested[None]:
             self.builds[None] += 1
             self.rebuild_requested[None] = 0
+
+    @ti.func
+    def _sort_bucket(self, start, end):
+        """Insertion sort of sorted_ids[start:end] (a bucket holds a few discs)."""
+        for s in range(start + 1, end):
+            v = self.sorted_ids[s]
+            t = s - 1
+            while t >= start and self.sorted_ids[t] > v:
+                self.sorted_ids[t + 1] = self.sorted_ids[t]
+                t -= 1
+            self.sorted_ids[t + 1] = v
 
     @ti.func
     def _list_of(self, i, discs: ti.template()):

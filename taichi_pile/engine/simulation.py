@@ -18,22 +18,22 @@ laws.py, the neighbour search in grid.py, the error messages in errors.py.
 """
 
 
-import math
 import warnings
 
 import numpy as np
 import taichi as ti
 
-from . import runtime
 from ..config import Config, warn_worst_case
+from ..io.snapshot import Contacts, Snapshot
 from ..laws import C_REFUSE, C_WARN
+from . import runtime
 from .contacts import ContactTable
 from .errors import (ERR_STABILITY, CapacityError, ErrorRecord, SimulationError, StabilityError,
                      kernel_error)
 from .forces import DISC, FLOOR, ContactForces, Materials
 from .grid import NeighbourGrid
 from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predict
-from ..io.snapshot import Contacts, Snapshot
+from .placement import DiscPlacement, disc_arrays
 from .state import DiscState
 
 __all__ = ["Simulation", "SimulationError", "StabilityError", "CapacityError"]
@@ -61,6 +61,7 @@ class Simulation:
         self.rotation = cfg.rotation
         self._steps = 0
         self._warned_c = False
+        self._profiler = None
 
         self.errors = ErrorRecord()
         self.discs = DiscState(self.capacity)
@@ -74,6 +75,8 @@ class Simulation:
         self._coef = ti.field(ti.f64, shape=5)
         self._max_c = ti.field(ti.f64, shape=())
         self._max_c_disc = ti.field(ti.i32, shape=())
+        self.placement = DiscPlacement(self.capacity, self.discs, self.grid, self.table, self.forces,
+                                       self, cfg.rotation)
         self._set_parameters(cfg)
 
     def _set_parameters(self, cfg: Config) -> None:
@@ -168,80 +171,30 @@ class Simulation:
         of the contacts it starts in, as new contacts), so that the motion is exact from the
         first step (MODEL.md section 5).
         """
-        i = self.n_discs
-        if i >= self.capacity:
+        ids = self.add_discs([position], [radius], velocities=[velocity], omegas=[omega],
+                             masses=None if mass is None else [mass], angles=[angle])
+        return int(ids[0])
+
+    def add_discs(self, positions, radii, velocities=None, masses=None, omegas=None, angles=None) -> np.ndarray:
+        """Add N discs from arrays in one pass and return their indices (stable ids, in order).
+
+        positions (N, 2) m, radii (N,) m; velocities (N, 2) m/s (default at rest), masses (N,)
+        kg (default the configured rule), omegas (N,) rad/s and angles (N,) rad (default 0).
+        The same state, bit for bit, as N calls of add_disc (engine/placement.py), in O(N).
+        """
+        arrays = disc_arrays(positions, radii, velocities, masses, omegas, angles,
+                             self.cfg.deposition.mass_of, self.rotation)
+        start, count = self.n_discs, len(arrays["radii"])
+        if start + count > self.capacity:
             raise CapacityError(
-                f"the simulation holds at most {self.capacity} discs (capacity); create it with "
-                f"Simulation(cfg, capacity=...) or a larger deposition.n_discs"
+                f"the simulation holds at most {self.capacity} discs (capacity) and has {start}; "
+                f"{count} more do not fit: create it with Simulation(cfg, capacity=...) or a "
+                f"larger deposition.n_discs"
             )
-        x, y = (float(v) for v in position)
-        vx, vy = (float(v) for v in velocity)
-        if not radius > 0:
-            raise ValueError(f"radius: must be positive, got {radius}")
-        m = float(mass) if mass is not None else self.cfg.deposition.mass_of(radius)
-        if not m > 0:
-            raise ValueError(f"mass: must be positive, got {mass}")
-        if not all(math.isfinite(v) for v in (x, y, vx, vy, omega, angle)):
-            raise ValueError("position, velocity, omega and angle must be finite numbers")
-        if i:
-            ratio = float(self._kernel_deepest_overlap(x, y, float(radius)))
-            if ratio > 0.05:
-                warnings.warn(
-                    f"disc {i} is added overlapping another disc by {100 * ratio:.0f}% of the "
-                    f"smaller radius: the contact starts with a large repulsive force",
-                    RuntimeWarning, stacklevel=2)
-        self._kernel_add(i, x, y, vx, vy, float(angle), float(omega), float(radius), m)
-        return i
-
-    @ti.kernel
-    def _kernel_add(self, i: ti.i32, x: ti.f64, y: ti.f64, vx: ti.f64, vy: ti.f64, phi: ti.f64,
-                    omega: ti.f64, r: ti.f64, m: ti.f64):
-        dt = self._dt[None]
-        d = self.discs
-        d.radius[i] = r
-        d.mass[i] = m
-        d.inertia[i] = 0.5 * m * r * r
-        # the forces of the contacts the disc starts in, as new contacts (delta_t = 0)
-        pos = ti.Vector([x, y])
-        vel = ti.Vector([vx, vy])
-        f = ti.Vector([0.0, 0.0])
-        tau = 0.0
-        if r - y > 0.0:
-            fc, ft = self._new_contact_force(FLOOR, r - y, ti.Vector([0.0, 1.0]), vel, m, m, r * omega, dt)
-            f += fc
-            tau += -r * ft
-        for j in range(i):
-            dj = pos - d.position(j)
-            reach = r + d.radius[j]
-            if dj.dot(dj) < reach * reach:
-                dist = ti.sqrt(dj.dot(dj))
-                w_j = d.omega(j, dt) * d.radius[j] if ti.static(self.rotation) else 0.0
-                fc, ft = self._new_contact_force(DISC, reach - dist, dj / dist, vel - d.velocity(j, dt), m,
-                                                 d.mass[j], r * omega + w_j, dt)
-                f += fc
-                tau += -r * ft
-        acc = self._gravity[None] + f / m
-        g = ti.Matrix.zero(ti.f64, 5, 2)
-        g[0, 0], g[0, 1] = x, y
-        g[1, 0], g[1, 1] = vx * dt, vy * dt
-        g[2, 0], g[2, 1] = 0.5 * dt * dt * acc[0], 0.5 * dt * dt * acc[1]
-        d.gear[i] = g
-        p = ti.Matrix.zero(ti.f64, 5, 1)
-        p[0, 0] = phi
-        p[1, 0] = omega * dt
-        if ti.static(self.rotation):
-            p[2, 0] = 0.5 * dt * dt * tau / d.inertia[i]
-        d.gear_phi[i] = p
-        self.table.count[self.table.parity[None], i] = 0
-        d.n[None] = i + 1
-        self.grid.rebuild_requested[None] = 1  # the new disc needs neighbours
-
-    @ti.func
-    def _new_contact_force(self, p, delta_n, n, v_rel, m_i, m_j, spin, dt):
-        """Force on a disc from a contact that starts now, and its F_t (for the torque)."""
-        f, f_t, _mode, _delta_t, _v_t, _f_n, _g_t, _g_n = self.forces.pair(
-            p, n, delta_n, v_rel, m_i, m_j, spin, True, 0, 0.0, 0.0, dt)
-        return f, f_t
+        if count:
+            self.placement.add(start, arrays)
+            self._check()
+        return np.arange(start, start + count)
 
     # ---- the phases --------------------------------------------------------------------------
     @ti.func
@@ -350,6 +303,15 @@ class Simulation:
                     break
         self._check()
 
+    def profile(self, steps: int) -> dict:
+        """Advance 1 + `steps` steps phase by phase, timing each (engine/profile.py): the same
+        physics as advance(), slower; returns seconds per phase and the rebuilds."""
+        from .profile import PhaseProfiler
+
+        if self._profiler is None:
+            self._profiler = PhaseProfiler(self)
+        return self._profiler.run(steps)
+
     def rebuild_neighbours(self) -> None:
         """Rebuild the neighbour lists now from the current positions (diagnostics, tests)."""
         if self.n_discs:
@@ -422,16 +384,6 @@ class Simulation:
             if d.dot(d) < reach * reach:
                 ti.atomic_max(hit, j)
         return hit
-
-    @ti.kernel
-    def _kernel_deepest_overlap(self, x: ti.f64, y: ti.f64, r: ti.f64) -> ti.f64:
-        """The largest overlap of a disc at (x, y) with the live discs, per smaller radius."""
-        deepest = 0.0
-        for j in range(self.discs.n[None]):
-            d = ti.Vector([x, y]) - self.discs.position(j)
-            overlap = r + self.discs.radius[j] - d.norm()
-            ti.atomic_max(deepest, overlap / ti.min(r, self.discs.radius[j]))
-        return deepest
 
     def kinetic_energy(self) -> float:
         """Total kinetic energy (J), translational plus rotational."""

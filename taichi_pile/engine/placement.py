@@ -1,0 +1,180 @@
+"""Adding discs to a world: arrays in, one pass, O(N) in all.
+
+A new disc's Gear state starts with r2 = dt^2/2 (g + F/m), F the force of the contacts it
+starts in, evaluated as new contacts (delta_t = 0), so that the motion is exact from the first
+step (MODEL.md section 5). Those contacts are found through the neighbour grid, not by a scan
+of every disc: one build over all discs, then each pair (a, b), a < b, b new, in increasing a.
+That is the order in which adding the discs one at a time meets them (the floor first, then
+the partners by increasing index), so `add_disc` N times and `add_discs` once give the same
+state bit for bit. The build serves only the initial forces: the first step rebuilds the lists
+as it would after one `add_disc`, so the runs stay identical too.
+"""
+
+
+import warnings
+
+import numpy as np
+import taichi as ti
+
+from .forces import DISC, FLOOR
+
+# a disc added overlapping a partner (or the floor) by more than this fraction of the smaller
+# radius starts with a large repulsive force: say so
+DEEP_OVERLAP = 0.05
+
+
+def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, rotation: bool) -> dict:
+    """The new discs' arrays as float64, checked; a bad one raises ValueError naming it.
+
+    positions (N, 2), radii (N,), velocities (N, 2) or None (at rest), masses (N,) or None
+    (mass_of(radius), the configured rule), omegas and angles (N,) or None (0).
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    if pos.ndim != 2 or pos.shape[1] != 2:
+        raise ValueError(f"positions: must have shape (N, 2), got {pos.shape}")
+    n = len(pos)
+
+    def column(name, value, shape, default):
+        if value is None:
+            return np.full(shape, default, dtype=np.float64)
+        a = np.asarray(value, dtype=np.float64)
+        if a.shape != shape:
+            raise ValueError(f"{name}: must have shape {shape} like positions, got {a.shape}")
+        return a
+
+    def checked(name, a, positive=False):
+        bad = np.flatnonzero(~np.isfinite(a).reshape(n, -1).all(axis=1))
+        if len(bad):
+            raise ValueError(f"{name}[{bad[0]}]: must be finite, got {a[bad[0]]}")
+        bad = np.flatnonzero(a <= 0) if positive else []
+        if len(bad):
+            raise ValueError(f"{name}[{bad[0]}]: must be positive, got {a[bad[0]]}")
+        return a
+
+    checked("positions", pos)
+    r = checked("radii", column("radii", radii, (n,), np.nan), positive=True)
+    arrays = {
+        "positions": pos,
+        "radii": r,
+        "velocities": checked("velocities", column("velocities", velocities, (n, 2), 0.0)),
+        "masses": checked("masses", column("masses", masses, (n,), np.nan) if masses is not None
+                          else np.array([mass_of(float(x)) for x in r], dtype=np.float64), positive=True),
+        "omegas": checked("omegas", column("omegas", omegas, (n,), 0.0)),
+        "angles": checked("angles", column("angles", angles, (n,), 0.0)),
+    }
+    if not rotation and np.any(arrays["omegas"] != 0):
+        k = int(np.flatnonzero(arrays["omegas"])[0])
+        raise ValueError(f"omegas[{k}]: rotation is off (config rotation = false), so a disc "
+                         f"cannot spin; got {arrays['omegas'][k]}")
+    return arrays
+
+
+@ti.data_oriented
+class DiscPlacement:
+    """Stores new discs and sets their initial r2; owns only its scratch fields."""
+
+    def __init__(self, capacity: int, discs, grid, table, forces, params, rotation: bool):
+        self.discs, self.grid, self.table, self.forces = discs, grid, table, forces
+        self.params = params  # the Simulation: its _dt and _gravity fields
+        self.rotation = rotation
+        self.force = ti.Vector.field(2, ti.f64, shape=capacity)  # initial contact force
+        self.torque = ti.field(ti.f64, shape=capacity)
+        self.deepest = ti.field(ti.f64, shape=())  # deepest overlap per smaller radius
+        self.deepest_disc = ti.field(ti.i32, shape=())
+
+    def add(self, start: int, a: dict) -> None:
+        self._kernel_store(start, a["positions"], a["velocities"], a["radii"], a["masses"],
+                           a["angles"], a["omegas"])
+        self._kernel_initial_forces(start, a["velocities"], a["omegas"])
+        ratio = float(self.deepest[None])
+        if ratio > DEEP_OVERLAP:
+            warnings.warn(
+                f"disc {int(self.deepest_disc[None])} is added overlapping another disc or the "
+                f"floor by {100 * ratio:.0f}% of the smaller radius: the contact starts with a "
+                f"large repulsive force", RuntimeWarning, stacklevel=3)
+
+    @ti.kernel
+    def _kernel_store(self, start: ti.i32, pos: ti.types.ndarray(), vel: ti.types.ndarray(),
+                      radius: ti.types.ndarray(), mass: ti.types.ndarray(), phi: ti.types.ndarray(),
+                      omega: ti.types.ndarray()):
+        dt = self.params._dt[None]
+        d = self.discs
+        count = pos.shape[0]
+        for k in range(count):
+            i = start + k
+            d.radius[i] = radius[k]
+            d.mass[i] = mass[k]
+            d.inertia[i] = 0.5 * mass[k] * radius[k] * radius[k]
+            g = ti.Matrix.zero(ti.f64, 5, 2)
+            g[0, 0], g[0, 1] = pos[k, 0], pos[k, 1]
+            g[1, 0], g[1, 1] = vel[k, 0] * dt, vel[k, 1] * dt
+            d.gear[i] = g
+            p = ti.Matrix.zero(ti.f64, 5, 1)
+            p[0, 0] = phi[k]
+            p[1, 0] = omega[k] * dt
+            d.gear_phi[i] = p
+            self.table.count[self.table.parity[None], i] = 0
+        d.n[None] = start + count
+
+    @ti.kernel
+    def _kernel_initial_forces(self, start: ti.i32, vel: ti.types.ndarray(), omega: ti.types.ndarray()):
+        dt = self.params._dt[None]
+        d = self.discs
+        n = d.n[None]
+        self.grid.rebuild_requested[None] = 1
+        self.grid.build(n, d)
+        self.deepest[None] = 0.0
+        for i in range(start, n):  # the floor first
+            k = i - start
+            r, m = d.radius[i], d.mass[i]
+            f = ti.Vector([0.0, 0.0])
+            tau = 0.0
+            y = d.position(i)[1]
+            if r - y > 0.0:
+                v = ti.Vector([vel[k, 0], vel[k, 1]])
+                fc, ft = self._new_contact_force(FLOOR, r - y, ti.Vector([0.0, 1.0]), v, m, m, r * omega[k], dt)
+                f += fc
+                tau += -r * ft
+                self._note_overlap(i, (r - y) / r)
+            self.force[i] = f
+            self.torque[i] = tau
+        ti.loop_config(serialize=True)  # each new disc sums its partners by increasing index
+        for a in range(n):
+            for q in range(self.grid.count(a)):
+                b = self.grid.neighbour(a, q)
+                if b > a and b >= start:
+                    dab = d.position(b) - d.position(a)
+                    reach = d.radius[b] + d.radius[a]
+                    if dab.dot(dab) < reach * reach:
+                        k = b - start
+                        dist = ti.sqrt(dab.dot(dab))
+                        v_b = ti.Vector([vel[k, 0], vel[k, 1]])
+                        w_a = d.omega(a, dt) * d.radius[a] if ti.static(self.rotation) else 0.0
+                        fc, ft = self._new_contact_force(DISC, reach - dist, dab / dist, v_b - d.velocity(a, dt),
+                                                         d.mass[b], d.mass[a], d.radius[b] * omega[k] + w_a, dt)
+                        self.force[b] += fc
+                        self.torque[b] += -d.radius[b] * ft
+                        self._note_overlap(b, (reach - dist) / ti.min(d.radius[a], d.radius[b]))
+        g = self.params._gravity[None]
+        for i in range(start, n):
+            acc = g + self.force[i] / d.mass[i]
+            d.gear[i][2, 0] = 0.5 * dt * dt * acc[0]
+            d.gear[i][2, 1] = 0.5 * dt * dt * acc[1]
+            if ti.static(self.rotation):
+                d.gear_phi[i][2, 0] = 0.5 * dt * dt * self.torque[i] / d.inertia[i]
+        # this build served the initial forces only: the first step rebuilds, as after add_disc
+        self.grid.rebuild_requested[None] = 1
+        self.grid.builds[None] -= 1
+
+    @ti.func
+    def _note_overlap(self, i, ratio):
+        if ratio > self.deepest[None]:
+            self.deepest[None] = ratio
+            self.deepest_disc[None] = i
+
+    @ti.func
+    def _new_contact_force(self, p, delta_n, n, v_rel, m_i, m_j, spin, dt):
+        """Force on a disc from a contact that starts now, and its F_t (for the torque)."""
+        f, f_t, _mode, _delta_t, _v_t, _f_n, _g_t, _g_n = self.forces.pair(
+            p, n, delta_n, v_rel, m_i, m_j, spin, True, 0, 0.0, 0.0, dt)
+        return f, f_t
