@@ -71,7 +71,8 @@ def main() -> None:
     warnings.simplefilter("ignore", tp.StabilityWarning)  # the default Config's dt note
     arch = tp.init(arch=args.arch)
     from taichi_pile.viz.movie import write_movie
-    from taichi_pile.viz.render import View, render
+    from taichi_pile.viz.camera import View
+    from taichi_pile.viz.render import render
 
     cfg = tp.Config()
     base = synthetic_pile()

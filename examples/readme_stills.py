@@ -19,7 +19,8 @@ import numpy as np
 
 import taichi_pile as tp
 from taichi_pile.viz.movie import write_png
-from taichi_pile.viz.render import View, render
+from taichi_pile.viz.camera import View
+from taichi_pile.viz.render import render
 
 
 def _shrink(path: Path) -> None:

@@ -1,4 +1,4 @@
-"""A one-line progress bar on stderr for long runs (simulation, encoding)."""
+"""A one-line progress bar on stderr for long runs (simulation, analysis, movie encoding)."""
 
 import sys
 import time
@@ -14,12 +14,17 @@ def _clock(seconds: float) -> str:
 
 
 class ProgressBar:
-    """Redraws at most every `interval` seconds; `update(done, extra)` with done in [0, total]."""
+    """Redraws at most every `interval` seconds; `update(done, extra)` with done in [0, total].
+
+    unit: what `done` counts (e.g. "frames"); when given, the line also shows "done/total unit"
+    and the rate in units per second.
+    """
 
     def __init__(self, total: float, label: str = "", enabled: bool = True, interval: float = 0.5,
-                 stream=None, width: int = 24):
+                 stream=None, width: int = 24, unit: str = ""):
         self.total = float(total)
         self.label = label
+        self.unit = unit
         self.enabled = enabled
         self.interval = interval
         self.stream = stream or sys.stderr
@@ -39,6 +44,9 @@ class ProgressBar:
         elapsed = now - self.start
         eta = elapsed * (1 - frac) / frac if frac > 0 else float("inf")
         bar = "#" * int(frac * self.width)
+        if self.unit:
+            rate = done / max(elapsed, 1e-9)
+            extra = f"{done:.0f}/{self.total:.0f} {self.unit} {rate:5.1f} {self.unit}/s {extra}".rstrip()
         line = (f"\r{self.label} [{bar:<{self.width}}] {100 * frac:5.1f}% {extra} "
                 f"elapsed {_clock(elapsed)} ETA {_clock(eta)}")
         self.stream.write(line)

@@ -1,7 +1,5 @@
 """Movies and stills from a tiny synthetic run directory (no simulation engine needed)."""
 
-import importlib
-
 import imageio.v2 as iio2
 import imageio.v3 as iio
 import numpy as np
@@ -9,12 +7,11 @@ import pytest
 
 import taichi_pile as tp
 from taichi_pile.viz.movie import MovieError, write_movie, write_still
-from taichi_pile.viz.render import View
+from taichi_pile.viz.camera import View
 from taichi_pile.io.rundir import RunError, RunWriter
 
 from test_render import make_contacts, make_snapshot
 
-R = importlib.import_module("taichi_pile.viz.render")
 N_FRAMES = 4
 WIDTH = 160  # 160 x 90 frames: fast to encode
 

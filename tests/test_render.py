@@ -4,20 +4,21 @@ Every test reuses the one compiled kernel (it takes numpy arrays, so image and d
 not recompile it). The camera is built by hand: 800 px/m, so a 0.05 m disc is 40 px wide.
 """
 
-import importlib
 import math
 
 import numpy as np
 import pytest
 
 import taichi_pile as tp
-from taichi_pile.viz.render import BACKGROUND, FLOOR, ROTATION_LINE, Camera, RenderError, View
+from taichi_pile.config import COLOUR_MODES
 from taichi_pile.io.snapshot import Contacts, Snapshot
+from taichi_pile.viz import colours, overlays, raster
+from taichi_pile.viz.camera import Camera, RenderError, View
+from taichi_pile.viz.colours import BACKGROUND, FLOOR, ROTATION_LINE
 
 SCALE = 800.0  # px per metre of CAMERA
 CAMERA = Camera(x0=-0.2, y0=-0.025, x1=0.2, y1=0.2, width=320, height=180)
 RED = (200.0, 30.0, 40.0)
-R = importlib.import_module("taichi_pile.viz.render")  # the module (tp.render is the function)
 
 
 def make_snapshot(positions, radii, time=0.0, velocity=None, angle=None, contacts=None, order=None):
@@ -108,7 +109,7 @@ def test_matches_brute_force_reference():
     rad = rng.uniform(0.002, 0.03, n)
     snap = make_snapshot(pos, rad)
     img = draw(snap, colour_by="order", view=view(n_order=n))
-    colours = R.disc_colours(snap, "order", view(n_order=n))
+    rgb = colours.disc_colours(snap, "order", view(n_order=n))
     H, W = CAMERA.height, CAMERA.width
     yy, xx = np.mgrid[0:H, 0:W] + 0.5
     ref = np.zeros((H, W, 3)) + BACKGROUND
@@ -118,7 +119,7 @@ def test_matches_brute_force_reference():
     cx, cy = CAMERA.to_pixels(pos)
     for k in range(n):
         cov = np.clip(rad[k] * SCALE - np.hypot(xx - cx[k], yy - cy[k]) + 0.5, 0, 1)[..., None]
-        ref = ref + (colours[k] - ref) * cov
+        ref = ref + (rgb[k] - ref) * cov
     assert np.abs(img - ref).max() <= 1.5
 
 
@@ -140,7 +141,7 @@ def _line_width(img, x):
     _, col = px(x, 0.0)
     floor_row, _ = px(0.0, 0.0)
     column = img[: floor_row - 2, col, 0]
-    return float(np.sum((BACKGROUND[0] - column) / (BACKGROUND[0] - R.FORCE_LINE[0])))
+    return float(np.sum((BACKGROUND[0] - column) / (BACKGROUND[0] - colours.FORCE_LINE[0])))
 
 
 def test_force_line_is_drawn_and_width_grows_with_force():
@@ -159,7 +160,7 @@ def test_force_line_is_drawn_and_width_grows_with_force():
 
 def test_force_network_over_faded_discs():
     img = draw(two_discs(), force_network=True, colour_by="fixed", colour=RED)
-    faded = np.array(RED) + (np.array(BACKGROUND) - RED) * R.FADE
+    faded = np.array(RED) + (np.array(BACKGROUND) - RED) * colours.FADE
     assert np.abs(img[px(-0.05, 0.085)] - faded).max() <= 1.5
 
 
@@ -171,27 +172,46 @@ def test_colour_modes():
     lonely = make_snapshot([(-0.05, 0.05), (0.05, 0.05)], [0.05, 0.05],
                            contacts=make_contacts([(0, -1)], [1.0], [True]))
     img = draw(lonely, colour_by="contact_mode")
-    assert np.abs(img[px(-0.05, 0.05)] - R.CONTACT_COLOURS["static"]).max() <= 1
-    assert np.abs(img[px(0.05, 0.05)] - R.CONTACT_COLOURS["no contact"]).max() <= 1
+    assert np.abs(img[px(-0.05, 0.05)] - colours.CONTACT_COLOURS["static"]).max() <= 1
+    assert np.abs(img[px(0.05, 0.05)] - colours.CONTACT_COLOURS["no contact"]).max() <= 1
     img = draw(snap, colour_by="contact_mode")
-    assert np.abs(img[px(0.05, 0.05)] - R.CONTACT_COLOURS["sliding"]).max() <= 1
+    assert np.abs(img[px(0.05, 0.05)] - colours.CONTACT_COLOURS["sliding"]).max() <= 1
     fast = make_snapshot(snap.position, [0.02, 0.05], velocity=[(0, 0), (0, -1.0)], contacts=snap.contacts)
     for mode in ("speed", "size"):
         img = draw(fast, colour_by=mode)
         assert np.abs(img[px(-0.05, 0.05)] - img[px(0.05, 0.05)]).max() > 50, mode
 
 
+def test_every_colour_mode_has_a_colouring():
+    """config.COLOUR_MODES (what a configuration may ask for) and the modes the renderer
+    draws are the same list: each colours every disc and draws."""
+    snap = two_discs(static=(False, True, True))
+    for mode in COLOUR_MODES:
+        rgb = colours.disc_colours(snap, mode, view(), previous=snap)
+        assert rgb.shape == (2, 3) and np.all((0 <= rgb) & (rgb <= 255)), mode
+        assert draw(snap, colour_by=mode, previous=snap, overlays=True).shape == (180, 320, 3)
+
+
+def test_renderer_holds_no_taichi_fields():
+    """The renderer initialises Taichi provisionally (a picture must not fix the arch), which
+    is safe only while its kernels take ndarrays alone."""
+    import pathlib
+
+    for path in pathlib.Path(raster.__file__).parent.glob("*.py"):
+        assert "ti.field" not in path.read_text(), path.name
+
+
 def test_displacement_lights_up_moved_discs():
     prev = two_discs()
     now = make_snapshot([(-0.05, 0.05), (0.05, 0.06)], [0.05, 0.05], contacts=prev.contacts)
     img = draw(now, colour_by="displacement", previous=prev)
-    assert np.abs(img[px(-0.05, 0.05)] - R._lut("displacement")[0]).max() <= 1  # did not move
-    d = R.displacement(now, prev)
+    assert np.abs(img[px(-0.05, 0.05)] - colours.lut("displacement")[0]).max() <= 1  # did not move
+    d = colours.displacement(now, prev)
     assert d[0] == 0 and d[1] == pytest.approx(0.01)
     # log scale over (1e-4, 0.1) m: 0.01 m sits at 2/3 of the colour table
-    assert np.abs(img[px(0.05, 0.06)] - R._lut("displacement")[170]).max() <= 1
+    assert np.abs(img[px(0.05, 0.06)] - colours.lut("displacement")[170]).max() <= 1
     grown = make_snapshot(np.vstack([now.position, [(0.0, 0.15)]]), [0.05, 0.05, 0.01])
-    assert R.displacement(grown, prev)[2] == 0.0  # a new disc has not moved yet
+    assert colours.displacement(grown, prev)[2] == 0.0  # a new disc has not moved yet
     with pytest.raises(RenderError, match="previous"):
         draw(now, colour_by="displacement")
 
@@ -212,9 +232,9 @@ def test_overlays_draw_text_and_scale_bar():
     without = draw(snap, overlays=False)
     corner = (slice(0, 40), slice(0, 120))  # time stamp and scale bar, top left
     assert np.sum(np.abs(with_text[corner] - without[corner]).max(axis=2) > 100) > 50
-    atlas, cw, ch = R.glyph_atlas(12)
+    atlas, cw, ch = overlays.glyph_atlas(12)
     assert atlas[ord(" ") - 32].max() == 0 and atlas[ord("8") - 32].max() > 0.9
-    assert R._nice_length(0.37) == 0.2 and R._nice_length(7.0) == 5
+    assert overlays._nice_length(0.37) == 0.2 and overlays._nice_length(7.0) == 5
 
 
 def test_tile_binning_matches_brute_force():
@@ -222,14 +242,14 @@ def test_tile_binning_matches_brute_force():
     x0, y0 = rng.uniform(-20, 100, 50), rng.uniform(-20, 60, 50)
     x1, y1 = x0 + rng.uniform(0, 30, 50), y0 + rng.uniform(0, 30, 50)
     W, H = 96, 48
-    start, items = R._bin_tiles(x0, y0, x1, y1, W, H)
-    ntx = -(-W // R.TILE)
+    start, items = raster.bin_tiles(x0, y0, x1, y1, W, H)
+    ntx = -(-W // raster.TILE)
     for t in range(len(start) - 1):
         tx, ty = t % ntx, t // ntx
         got = list(items[start[t]:start[t + 1]])
         want = [k for k in range(50)
-                if x1[k] >= tx * R.TILE and x0[k] < (tx + 1) * R.TILE and x1[k] >= 0 and x0[k] < W
-                and y1[k] >= ty * R.TILE and y0[k] < (ty + 1) * R.TILE and y1[k] >= 0 and y0[k] < H]
+                if x1[k] >= tx * raster.TILE and x0[k] < (tx + 1) * raster.TILE and x1[k] >= 0 and x0[k] < W
+                and y1[k] >= ty * raster.TILE and y0[k] < (ty + 1) * raster.TILE and y1[k] >= 0 and y0[k] < H]
         assert got == want, t
 
 

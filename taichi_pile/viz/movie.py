@@ -12,17 +12,18 @@ from __future__ import annotations
 
 import math
 import os
-import sys
-import time as _time
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from .render import RenderError, View, _check_force_network, check_colour_by, render
 from ..io.atomic import publish, temporary_next_to
 from ..io.rundir import Run
 from ..io.snapshot import Snapshot
+from ..progress import ProgressBar
+from .camera import RenderError, View
+from .colours import check_colour_by
+from .render import check_force_network, render
 
 MOVIE_FORMATS = (".mp4", ".gif")
 STILL_FORMATS = (".png",)
@@ -68,10 +69,6 @@ def _check_path(path, allowed: tuple[str, ...], argument: str = "path") -> Path:
     return path
 
 
-def _temporary_next_to(path: Path) -> Path:
-    return temporary_next_to(path, MovieError)
-
-
 def _check_number(name: str, value, minimum: float) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or value < minimum:
@@ -82,36 +79,6 @@ def _check_width(width) -> int:
     if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width < 16:
         raise MovieError(f"width: must be an integer >= 16 (pixels); got {width!r}")
     return int(width)
-
-
-# --------------------------------------------------------------------------------------------
-# Progress
-# --------------------------------------------------------------------------------------------
-
-
-class _Progress:
-    """A one-line text progress bar on stderr."""
-
-    def __init__(self, total: int, label: str, enabled: bool, stream=None):
-        self.total, self.label, self.enabled = total, label, enabled
-        self.stream = stream or sys.stderr
-        self.t0 = _time.perf_counter()
-        self.last = -1.0
-
-    def update(self, done: int) -> None:
-        if not self.enabled:
-            return
-        now = _time.perf_counter()
-        if done < self.total and now - self.last < 0.1:
-            return
-        self.last = now
-        frac = done / max(self.total, 1)
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        rate = done / max(now - self.t0, 1e-9)
-        self.stream.write(f"\r{self.label} [{bar}] {done}/{self.total} frames {rate:5.1f} fps")
-        if done >= self.total:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 # --------------------------------------------------------------------------------------------
@@ -151,7 +118,7 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
     Raises MovieError (a ValueError) naming the argument or file; no partial movie is left.
     """
     check_colour_by(colour_by)
-    _check_force_network(force_network)
+    check_force_network(force_network)
     _check_number("fps", fps, 1e-3)
     _check_number("quality", quality, 1)
     width = _check_width(width)
@@ -166,12 +133,12 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
     view = View.for_run(run if run is not None else frames, width, height, force_scale=force_scale,
                         show_rotation=show_rotation)
     cam = view.camera
-    tmp = _temporary_next_to(path)
+    tmp = temporary_next_to(path, MovieError)
     gen = None
     try:
         gen = _writer(tmp, cam.width, cam.height, float(fps), float(min(quality, 10)))
         buf = np.empty((cam.height, cam.width, 3), np.uint8)
-        bar = _Progress(len(frames), f"movie {path.name}", progress)
+        bar = ProgressBar(len(frames), f"movie {path.name}", enabled=progress, unit="frames")
         previous = None
         for k, snap in enumerate(frames):
             render(snap, view=view, colour_by=colour_by, force_network=force_network,
@@ -179,6 +146,7 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
             gen.send(buf)
             previous = snap
             bar.update(k + 1)
+        bar.close()
         gen.close()
         gen = None
         if tmp.stat().st_size == 0:
@@ -216,7 +184,7 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
     if frame not in ("pile", "run"):
         raise MovieError(f"frame: must be 'pile' or 'run', got {frame!r}")
     check_colour_by(colour_by)
-    _check_force_network(force_network)
+    check_force_network(force_network)
     width = _check_width(width)
     path = _check_path(path, STILL_FORMATS)
     if time is not None:
@@ -250,7 +218,7 @@ def write_png(img: np.ndarray, path) -> Path:
     import imageio.v3 as iio
 
     path = _check_path(path, STILL_FORMATS)
-    tmp = _temporary_next_to(path)
+    tmp = temporary_next_to(path, MovieError)
     try:
         iio.imwrite(tmp, np.asarray(img), extension=".png")
         publish(tmp, path)

@@ -1,0 +1,184 @@
+"""Where the renderer looks: the Camera (world box -> pixels) and the View that stays fixed
+for a whole movie (camera, colour ranges, force scale), with the policy that frames a run.
+
+RenderError lives here, at the bottom of the renderer's modules, since every one of them
+(this one included) reports bad input with it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..io.rundir import Run
+from ..io.snapshot import Snapshot
+
+
+class RenderError(ValueError):
+    """Bad input to the renderer or a movie writer; the message names the argument or file."""
+
+
+def default_height(width: int) -> int:
+    """16:9, rounded to an even number (H.264 wants even sizes)."""
+    return max(2, int(round(width * 9 / 16 / 2)) * 2)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """World rectangle [x0, x1] x [y0, y1] (m) shown on width x height pixels, equal scale."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    width: int
+    height: int
+
+    @property
+    def scale(self) -> float:
+        """Pixels per metre."""
+        return self.width / (self.x1 - self.x0)
+
+    def to_pixels(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (x right, y down; pixel k spans [k, k+1]) of world points."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        s = self.scale
+        return (xy[:, 0] - self.x0) * s, (self.y1 - xy[:, 1]) * s
+
+    @classmethod
+    def framing(cls, lo: Sequence[float], hi: Sequence[float], width: int, height: int | None = None,
+                pad: float = 0.06) -> "Camera":
+        """The camera that shows the box lo..hi (m) and the floor, padded, at width x height.
+
+        The floor (y = 0) is always in view with a band below it; extra room from the aspect
+        ratio goes to the sides (centred) or to the top, so the floor stays near the bottom.
+        """
+        width = int(width)
+        height = default_height(width) if height is None else int(height)
+        if width < 16 or height < 16:
+            raise RenderError(f"width/height: must be at least 16 pixels; got {width} x {height}")
+        bx0, by0 = float(lo[0]), min(0.0, float(lo[1]))
+        bx1, by1 = float(hi[0]), max(float(hi[1]), by0 + 1e-3)
+        if not bx1 > bx0:
+            bx0, bx1 = bx0 - 0.5e-3, bx1 + 0.5e-3
+        size = max(bx1 - bx0, by1 - by0)
+        p = pad * size
+        x0, x1 = bx0 - p, bx1 + p
+        y0, y1 = by0 - 0.8 * p, by1 + 1.6 * p  # the floor band below, room for text above
+        aspect = width / height
+        if (x1 - x0) / (y1 - y0) < aspect:
+            extra = (y1 - y0) * aspect - (x1 - x0)
+            x0, x1 = x0 - extra / 2, x1 + extra / 2
+        else:
+            y1 = y0 + (x1 - x0) / aspect
+        return cls(x0, y0, x1, y1, width, height)
+
+
+@dataclass(frozen=True)
+class View:
+    """Everything fixed for a whole movie: camera, colour ranges, force scale, rotation.
+
+    n_order: discs in the whole run (drop order k maps to k / (n_order - 1)); speed_max (m/s),
+    radius_range (m), displacement_range (m per frame, log scale), force_scale (N at full line
+    width; larger forces saturate), rotation: draw a radius line on each disc.
+    """
+
+    camera: Camera
+    n_order: int
+    speed_max: float
+    radius_range: tuple[float, float]
+    displacement_range: tuple[float, float]
+    force_scale: float
+    rotation: bool = False
+
+    @classmethod
+    def for_snapshots(cls, final: Snapshot, width: int = 1280, height: int | None = None,
+                      config=None, extra: Sequence[Snapshot] = (), force_scale: float | None = None,
+                      show_rotation: bool | None = None) -> "View":
+        """The view of a run whose last state is `final`.
+
+        The camera frames the final pile, the drop point of `config` (if given) and every disc
+        of the snapshots in `extra`. Without a config, speed_max is the largest speed seen
+        in final and extra.
+        """
+        snaps = [final, *extra]
+        los, his = [], []
+        for s in snaps:
+            if s.n_discs:
+                los.append((s.position - s.radius[:, None]).min(axis=0))
+                his.append((s.position + s.radius[:, None]).max(axis=0))
+        r_all = final.radius if final.n_discs else np.array([0.01])
+        r_lo, r_hi = float(r_all.min()), float(r_all.max())
+        speed_max = 0.0
+        n_order = max(final.n_discs, 1)
+        rotation = any(np.any(s.angle != 0) or np.any(s.omega != 0) for s in snaps)
+        if config is not None:
+            dep = config.deposition
+            x0, h0 = dep.drop_point
+            r_cfg = dep.diameters.largest / 2
+            los.append((x0 - r_cfg - dep.jitter, 0.0))
+            his.append((x0 + r_cfg + dep.jitter, h0 + r_cfg))
+            r_lo, r_hi = dep.diameters.smallest / 2, dep.diameters.largest / 2
+            g = math.hypot(*config.gravity)
+            speed_max = math.sqrt(2.0 * g * max(h0, 1e-6))
+            n_order = max(dep.n_discs, n_order)
+            rotation = bool(config.rotation)
+        if not los:
+            los, his = [(-0.5, 0.0)], [(0.5, 1.0)]
+        lo, hi = np.min(np.array(los), axis=0), np.max(np.array(his), axis=0)
+        if speed_max <= 0:
+            v = [np.linalg.norm(s.velocity, axis=1).max() for s in snaps if s.n_discs]
+            speed_max = max(v, default=0.0) or 1.0
+        if force_scale is None:
+            fn = final.contacts.normal_force
+            force_scale = float(np.max(fn)) if len(fn) and np.max(fn) > 0 else 1.0
+        if not force_scale > 0:
+            raise RenderError(f"force_scale: must be a positive number (N); got {force_scale!r}")
+        if show_rotation is not None:
+            rotation = bool(show_rotation)
+        diameter = 2.0 * float(np.mean(r_all))
+        cam = Camera.framing(lo, hi, width, height)
+        return cls(cam, int(n_order), float(speed_max), (r_lo, max(r_hi, r_lo * (1 + 1e-9))),
+                   (1e-3 * diameter, diameter), float(force_scale), rotation)
+
+    @classmethod
+    def for_run(cls, run_or_snapshots, width: int = 1280, height: int | None = None,
+                force_scale: float | None = None, show_rotation: bool | None = None) -> "View":
+        """The fixed view of a taichi_pile.io.rundir.Run (final state + config's drop point)
+        or of a list of Snapshot (every disc of every frame)."""
+        if isinstance(run_or_snapshots, Run):
+            run = run_or_snapshots
+            try:
+                with warnings.catch_warnings():  # the run's dt warnings are not the movie's business
+                    warnings.simplefilter("ignore")
+                    config = run.config
+            except Exception:  # a run written without a readable config: frame the frames
+                config = None
+            extra = [] if config is not None or len(run.snapshots) == 0 else [run.snapshots[0]]
+            return cls.for_snapshots(run.final, width, height, config, extra, force_scale, show_rotation)
+        snaps = list(run_or_snapshots)
+        if not snaps:
+            raise RenderError("run_or_snapshots: no snapshots to show")
+        return cls.for_snapshots(snaps[-1], width, height, None, snaps[:-1], force_scale, show_rotation)
+
+    @classmethod
+    def for_pile(cls, run, width: int = 1280, force_scale: float | None = None,
+                 show_rotation: bool | None = None) -> "View":
+        """A view of a Run's final pile alone (not the drop point), with a height that fits
+        the pile's aspect plus room for the time stamp and colour bar: for stills, where the
+        movie's view (which holds the drop point 3 m up) leaves the pile small. Colour and
+        size scales are the movie's."""
+        snap = run.final
+        lo = (snap.position - snap.radius[:, None]).min(axis=0)
+        hi = (snap.position + snap.radius[:, None]).max(axis=0)
+        w, h = max(hi[0] - lo[0], 1e-9), hi[1] - min(lo[1], 0.0)
+        height = int(2 * math.ceil(width * (1.45 * h + 0.05 * w) / (1.12 * w) / 2))
+        view = cls.for_snapshots(snap, width, max(height, 2), None, (), force_scale, show_rotation)
+        movie = cls.for_run(run, width, None, force_scale, show_rotation)
+        return dataclasses.replace(view, n_order=movie.n_order, radius_range=movie.radius_range,
+                                   speed_max=movie.speed_max)

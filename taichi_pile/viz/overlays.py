@@ -1,0 +1,146 @@
+"""What is drawn over a frame on the host: the time stamp, the scale bar, the colour bar or
+legend of the colour mode, and the force scale.
+
+Text comes from a small glyph atlas of DejaVu Sans Mono that matplotlib's Agg font machinery
+renders once per font size, so no font library is needed per frame.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from ..io.snapshot import Snapshot
+from .camera import View
+from .colours import CONTACT_COLOURS, FORCE_LINE, TEXT, ColourBar, colour_bar, force_colour_bar, lut
+
+_ATLAS_CHARS = "".join(chr(c) for c in range(32, 127))
+
+
+@lru_cache(maxsize=8)
+def glyph_atlas(size_px: int) -> tuple[np.ndarray, int, int]:
+    """Coverage (0..1 float32) of each printable ASCII character in a monospace cell:
+    (atlas (n_chars, cell_h, cell_w), cell_w, cell_h), rendered once with matplotlib's Agg."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    cw, ch = int(math.ceil(0.62 * size_px)) + 1, int(math.ceil(1.3 * size_px))
+    cols = 16
+    rows = -(-len(_ATLAS_CHARS) // cols)
+    fig = Figure(figsize=(cols * cw / 72, rows * ch / 72), dpi=72)
+    canvas = FigureCanvasAgg(fig)
+    for k, char in enumerate(_ATLAS_CHARS):
+        r, c = divmod(k, cols)
+        fig.text((c * cw + 0.5) / (cols * cw), 1 - (r * ch + 1.0 * size_px) / (rows * ch), char,
+                 family="DejaVu Sans Mono", fontsize=size_px, va="baseline", ha="left", color="black")
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())[: rows * ch, : cols * cw]
+    cov = 1.0 - rgba[..., 0].astype(np.float32) / 255.0
+    atlas = cov.reshape(rows, ch, cols, cw).transpose(0, 2, 1, 3).reshape(rows * cols, ch, cw)
+    return atlas[: len(_ATLAS_CHARS)].copy(), cw, ch
+
+
+def text_size(text: str, size_px: int) -> tuple[int, int]:
+    _, cw, ch = glyph_atlas(size_px)
+    return cw * len(text), ch
+
+
+def draw_text(img: np.ndarray, x: int, y: int, text: str, size_px: int, colour=TEXT,
+              anchor: str = "left") -> None:
+    """Blend `text` into img with its top-left (anchor "left") or top-right ("right") at x, y."""
+    atlas, cw, ch = glyph_atlas(size_px)
+    if anchor == "right":
+        x -= cw * len(text)
+    col = np.asarray(colour, np.float32)
+    H, W = img.shape[:2]
+    for k, char in enumerate(text):
+        code = ord(char) - 32
+        if not 0 <= code < len(_ATLAS_CHARS) or char == " ":
+            continue
+        gx = x + k * cw
+        x0, y0, x1, y1 = max(gx, 0), max(y, 0), min(gx + cw, W), min(y + ch, H)
+        if x1 <= x0 or y1 <= y0:
+            continue
+        a = atlas[code, y0 - y: y1 - y, x0 - gx: x1 - gx, None]
+        region = img[y0:y1, x0:x1].astype(np.float32)
+        img[y0:y1, x0:x1] = (region + (col - region) * a + 0.5).astype(np.uint8)
+
+
+def _fill(img, x0, y0, x1, y1, colour) -> None:
+    H, W = img.shape[:2]
+    x0, y0, x1, y1 = max(int(x0), 0), max(int(y0), 0), min(int(x1), W), min(int(y1), H)
+    if x1 > x0 and y1 > y0:
+        img[y0:y1, x0:x1] = np.asarray(colour, np.float32).round().astype(np.uint8)
+
+
+def _nice_length(limit: float) -> float:
+    """The largest 1, 2 or 5 x 10^k not above limit."""
+    e = math.floor(math.log10(limit))
+    for m in (5, 2, 1):
+        if m * 10**e <= limit:
+            return m * 10**e
+    return 10**e
+
+
+def _draw_colour_bar(img, x_right, y, bar: ColourBar, fs) -> int:
+    """Vertical colour bar (high at the top) with a title; returns the y below it."""
+    draw_text(img, x_right, y, bar.title, fs, anchor="right")
+    y += int(1.4 * fs)
+    bw, bh = max(6, int(0.7 * fs)), max(24, int(img.shape[0] * 0.22))
+    table = lut(bar.lut)
+    ramp = table[np.linspace(255, 0, bh).astype(int)]
+    H, W = img.shape[:2]
+    x0 = x_right - bw
+    if 0 <= x0 and y + bh <= H:
+        img[y:y + bh, x0:x_right] = (ramp[:, None, :] + 0.5).astype(np.uint8)
+        _fill(img, x0 - 1, y - 1, x_right + 1, y, TEXT)
+        _fill(img, x0 - 1, y + bh, x_right + 1, y + bh + 1, TEXT)
+        _fill(img, x0 - 1, y, x0, y + bh, TEXT)
+        _fill(img, x_right, y, x_right + 1, y + bh, TEXT)
+    draw_text(img, x0 - fs // 2, y - fs // 3, bar.high, fs, anchor="right")
+    draw_text(img, x0 - fs // 2, y + bh - fs, bar.low, fs, anchor="right")
+    return y + bh + int(1.2 * fs)
+
+
+def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
+                  force_network, force_colour: bool = False, force_width: float = 2.0) -> None:
+    """Time stamp and scale bar (top left), colour bar or legend and force scale (top right).
+
+    force_width: the width (pixels) of a force line at the view's force scale, for the legend.
+    """
+    cam = view.camera
+    H, W = img.shape[:2]
+    fs = max(9, int(round(H / 36)))
+    m = fs
+    draw_text(img, m, m // 2, f"t = {snap.time:.2f} s", fs)
+    # scale bar
+    length = _nice_length(0.18 * (cam.x1 - cam.x0))
+    px = int(round(length * cam.scale))
+    yb = m // 2 + int(1.7 * fs)
+    _fill(img, m, yb, m + px, yb + max(2, fs // 6), TEXT)
+    _fill(img, m, yb - fs // 3, m + 2, yb + fs // 3, TEXT)
+    _fill(img, m + px - 2, yb - fs // 3, m + px, yb + fs // 3, TEXT)
+    label = f"{length * 100:g} cm" if length < 1 else f"{length:g} m"
+    draw_text(img, m + px + fs // 2, yb - fs // 2, label, fs)
+    # colour bar / legend
+    x_right, y = W - m, m // 2
+    if force_network != "only":
+        bar = colour_bar(colour_by, view)
+        if bar is not None:
+            y = _draw_colour_bar(img, x_right, y, bar, fs)
+        elif colour_by == "contact_mode":
+            for name, rgb in CONTACT_COLOURS.items():
+                draw_text(img, x_right - 2 * fs, y, name, fs, anchor="right")
+                _fill(img, x_right - fs, y + fs // 4, x_right, y + fs + fs // 4, rgb)
+                y += int(1.4 * fs)
+            y += fs // 2
+    if force_network:
+        if force_colour:
+            _draw_colour_bar(img, x_right, y, force_colour_bar(view), fs)
+        else:
+            draw_text(img, x_right, y, f"{view.force_scale:.3g} N", fs, anchor="right")
+            yl = y + int(1.6 * fs)
+            _fill(img, x_right - 3 * fs, yl - force_width / 2, x_right, yl + max(1, force_width / 2),
+                  FORCE_LINE)
