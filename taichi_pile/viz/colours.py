@@ -8,16 +8,13 @@ it); this module owns how each is drawn, and refuses to import if the two disagr
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import TYPE_CHECKING, Callable, NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
 from ..config import COLOUR_MODES
 from ..io.snapshot import Snapshot
-from .camera import RenderError
-
-if TYPE_CHECKING:
-    from .camera import View
+from .camera import RenderError, View
 
 BACKGROUND = (250.0, 250.0, 247.0)
 FLOOR = (150.0, 146.0, 138.0)

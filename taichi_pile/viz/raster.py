@@ -26,12 +26,16 @@ _vec3 = ti.types.vector(3, ti.f32)
 
 @dataclass(frozen=True)
 class DiscRows:
-    """The discs of a frame, in drawing order (the last on top); pixels, y down."""
+    """The discs of a frame, in drawing order (the last on top); pixels, y down.
+
+    Any float dtype: rasterise() bins the discs from these values as they are and gives the
+    kernel float32 copies.
+    """
 
     centre: np.ndarray  # (N, 2) x, y
     radius: np.ndarray  # (N,)
     fill: np.ndarray  # (N, 3) RGB 0..255
-    angle: np.ndarray  # (N,) of the rotation line (rad, counter-clockwise on screen)
+    angle: np.ndarray  # (N,) of the rotation line (rad, counter-clockwise as in the world)
 
     def __post_init__(self):
         lengths = {len(self.centre), len(self.radius), len(self.fill), len(self.angle)}
@@ -130,7 +134,8 @@ def _for_kernel(a: np.ndarray) -> np.ndarray:
 
 
 def rasterise(img: np.ndarray, discs: DiscRows, segments: SegmentRows, backdrop: Backdrop) -> None:
-    """Draw the backdrop, then the discs, then the segments into img ((H, W, 3) uint8)."""
+    """Draw into img ((H, W, 3) uint8, C-contiguous) the backdrop, then the discs in index
+    order, then the segments in index order, each over what is drawn before it."""
     height, width = img.shape[:2]
     cx, cy, r = discs.centre[:, 0], discs.centre[:, 1], discs.radius
     disc_start, disc_items = bin_tiles(cx - r - 1, cy - r - 1, cx + r + 1, cy + r + 1, width, height)
