@@ -183,8 +183,8 @@ def test_colour_modes():
 
 
 def test_every_colour_mode_has_a_colouring():
-    """config.COLOUR_MODES (what a configuration may ask for) and the modes the renderer
-    draws are the same list: each colours every disc and draws."""
+    """Every mode a configuration may ask for (config.COLOUR_MODES) colours each disc and
+    draws (viz.colours also refuses to import when its modes and that list differ)."""
     snap = two_discs(static=(False, True, True))
     for mode in COLOUR_MODES:
         rgb = colours.disc_colours(snap, mode, view(), previous=snap)
