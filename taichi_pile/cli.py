@@ -115,11 +115,13 @@ def cmd_still(args) -> int:
 def cmd_analyze(args) -> int:
     import taichi_pile as tp
     from . import analysis
+    from .viz.figures import write_figures
 
     run = tp.load_run(args.run_dir)
     report = analysis.write_analysis(run, progress=True)
+    figures = write_figures(run.final, report["results"], run.path)
     print(analysis.format_table(report["results"]))
-    print("\nwrote " + ", ".join(str(f) for f in report["files"]))
+    print("\nwrote " + ", ".join(str(f) for f in report["files"] + figures))
     return 0
 
 

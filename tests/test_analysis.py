@@ -8,6 +8,7 @@ import pytest
 
 from taichi_pile import analysis as an
 from taichi_pile.io.snapshot import Contacts, Snapshot
+from taichi_pile.viz.figures import write_figures
 
 R = 0.005  # disc radius of the lattices (m)
 
@@ -483,8 +484,11 @@ def test_analyze_run_json_table_and_figures(tmp_path):
     table = an.format_table(res)
     assert "angle of repose left" in table and "packing fraction" in table
     assert len(an.format_table([res, res]).splitlines()[0].split()) >= 3
-    out = an.write_analysis(run, figures=True)
-    names = sorted(pth.split("/")[-1] for pth in out["files"])
-    assert names == ["analysis.json", "analysis_angle.png", "analysis_events.png", "analysis_forces.png",
-                     "analysis_rose.png"]
-    assert all((tmp_path / n).stat().st_size > 1000 for n in names[1:])
+    out = an.write_analysis(run)
+    assert out["files"] == [str(tmp_path / "analysis.json")]
+    assert json.loads((tmp_path / "analysis.json").read_text()) == out["results"]
+    figures = write_figures(run.final, out["results"], tmp_path)
+    names = sorted(pth.name for pth in figures)
+    assert names == ["analysis_angle.png", "analysis_events.png", "analysis_forces.png", "analysis_rose.png"]
+    assert all((tmp_path / n).stat().st_size > 1000 for n in names)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["analysis.json", *names]  # no temporary left

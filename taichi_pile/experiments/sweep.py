@@ -37,6 +37,7 @@ taichi_pile importable and the output folder on a shared file system.
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import json
 import math
@@ -47,17 +48,18 @@ import sys
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
+from ..analysis import SCHEMA, analyze_run, result_columns
+from ..analysis import aggregate  # noqa: F401 - re-exported: sweeps are summarised with it
 from ..config import Config, ConfigError, StabilityWarning, read_toml
+from ..io.atomic import write_json_atomic, write_text_atomic
+from ..io.rundir import load_run
+from ..viz.figures import plot_angle_vs
 
-RESULT_COLUMNS = [
-    "seed", "run", "status", "n_discs", "n_pile", "n_apart", "height", "angle_left", "angle_left_err",
-    "angle_right", "angle_right_err", "angle_mean", "packing_fraction", "psi6", "psi6_core",
-    "coordination", "coordination_core", "floor_contacts", "rattler_fraction", "static_fraction",
-    "fabric_anisotropy", "fabric_direction", "force_std", "floor_dip_ratio",
-    "n_avalanches", "n_landslides", "n_rearrangements", "n_craters", "wall_time",
-]
+# the columns of results.csv after the swept keys: the analysis schema's, between the run's
+# own and its wall time
+RESULT_COLUMNS = ["seed", "run", "status", *(f.key for f in SCHEMA if f.column), "wall_time"]
 
 
 class SweepError(ValueError):
@@ -167,10 +169,6 @@ def run_point(base: dict[str, Any], params: dict[str, Any], seed: int, run_dir: 
     """
     import time
 
-    from .. import analysis
-    from ..io.atomic import write_json_atomic
-    from ..io.rundir import load_run
-
     run_dir = Path(run_dir)
     cfg = Config.from_dict(base).with_values(params).replace(seed=int(seed))
     status = "cached"
@@ -196,48 +194,15 @@ def run_point(base: dict[str, Any], params: dict[str, Any], seed: int, run_dir: 
         except ValueError:
             res = None
     if res is None or ("events" not in res and events):
-        res = analysis.analyze_run(run, events=events)
+        res = analyze_run(run, events=events)
         write_json_atomic(apath, res)
-    if math.isnan(wall):
-        try:
-            summ = run.summary or {}
-            wall = float(summ.get("wall_time_s", summ.get("wall_time", math.nan)))
-        except Exception:  # noqa: BLE001
-            pass
-    return {**params, **result_row(res), "seed": int(seed), "run": str(run_dir), "status": status,
+    if status == "cached":  # the time of the run that made it, as its summary says
+        wall = float(run.summary["wall_time_s"])
+    return {**params, **result_columns(res), "seed": int(seed), "run": str(run_dir), "status": status,
             "wall_time": wall}
 
 
-def result_row(res: dict[str, Any]) -> dict[str, Any]:
-    """The CSV columns of one analyze_run result."""
-    f = res.get("final", res)
-    ev = (res.get("events") or {}).get("summary", {})
-    co = f.get("coordination", {})
-
-    def count(kind):
-        return ev.get(kind, {}).get("count") if ev else None
-
-    return {
-        "n_discs": f.get("n_discs"), "n_pile": f.get("n_pile"), "n_apart": f.get("n_apart"),
-        "height": f.get("height"), "angle_left": f.get("angle_left"), "angle_left_err": f.get("angle_left_err"),
-        "angle_right": f.get("angle_right"), "angle_right_err": f.get("angle_right_err"),
-        "angle_mean": f.get("angle_mean"), "packing_fraction": f.get("packing_fraction"),
-        "psi6": f.get("psi6"), "psi6_core": f.get("psi6_core"), "coordination": co.get("mean"),
-        "coordination_core": co.get("mean_core"), "floor_contacts": co.get("floor_contacts"),
-        "rattler_fraction": co.get("rattler_fraction"), "static_fraction": f.get("static_fraction"),
-        "fabric_anisotropy": (f.get("fabric") or {}).get("anisotropy"),
-        "fabric_direction": (f.get("fabric") or {}).get("direction"),
-        "force_std": (f.get("normal_force") or {}).get("std"),
-        "floor_dip_ratio": (f.get("floor_pressure") or {}).get("dip_ratio"),
-        "n_avalanches": count("surface_avalanche"), "n_landslides": count("internal_landslide"),
-        "n_rearrangements": count("internal_rearrangement"), "n_craters": count("crater"),
-    }
-
-
 def write_results(rows: list[dict[str, Any]], keys: list[str], path: Path) -> None:
-    from ..io.atomic import write_text_atomic
-    import io
-
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=keys + RESULT_COLUMNS, extrasaction="ignore", lineterminator="\n")
     w.writeheader()
@@ -260,63 +225,6 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
                     row[k] = v
             rows.append(row)
     return rows
-
-
-def aggregate(rows: list[dict[str, Any]], x: str, group_by: list[str], y: str = "angle_mean"):
-    """{series (values of group_by): [(x, mean, std, n), ...]} over the seeds of each point."""
-    import numpy as np
-
-    series: dict[tuple, dict[Any, list[float]]] = {}
-    for r in rows:
-        key = tuple(r.get(g) for g in group_by)
-        v = r.get(y)
-        if v is None or (isinstance(v, float) and math.isnan(v)):
-            continue
-        series.setdefault(key, {}).setdefault(r[x], []).append(float(v))
-    out = {}
-    for key, pts in series.items():
-        out[key] = [(xv, float(np.mean(vs)), float(np.std(vs, ddof=1)) if len(vs) > 1 else 0.0, len(vs))
-                    for xv, vs in sorted(pts.items(), key=lambda kv: float(kv[0]))]
-    return out
-
-
-def plot_angle_vs(rows: list[dict[str, Any]], x: str, keys: list[str], path: Path, title: str | None = None,
-                  together: Sequence[str] = ()) -> Path:
-    """Figure 4: angle of repose (mean of both flanks, over seeds; error bars one standard
-    deviation) against the swept value x, one line per combination of the other keys.
-    together: keys that change with x (zipped with it in the sweep file); they are not other
-    series but named in the axis label."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    together = [k for k in together if k != x]
-    others = [k for k in keys if k != x and k not in together]
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    for key, pts in aggregate(rows, x, others).items():
-        xs = [float(p[0]) for p in pts]
-        label = ", ".join(f"{k} = {v}" for k, v in zip(others, key)) or None
-        ax.errorbar(xs, [p[1] for p in pts], yerr=[p[2] for p in pts], marker="o", capsize=3, label=label)
-    if together:
-        pairs = {}
-        for r in rows:
-            pairs.setdefault(r.get(x), tuple(r.get(k) for k in together))
-        ticks = sorted(pairs, key=float)
-        ax.set_xticks([float(t) for t in ticks])
-        ax.set_xticklabels([f"{t}\n" + "\n".join(f"{v}" for v in pairs[t]) for t in ticks], fontsize=8)
-        ax.set_xlabel(f"{x} (below: {', '.join(together)})")
-    else:
-        ax.set_xlabel(x)
-    ax.set_ylabel("angle of repose (deg)")
-    ax.set_title(title or "angle of repose (mean of both flanks, +- 1 std over seeds)")
-    if others:
-        ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
 
 
 def _client(workers: int | None, scheduler: str | None):

@@ -1,17 +1,23 @@
-"""Matplotlib figures for papers: the final pile (the paper's Figure 3, coloured by drop order)
-and its force network (Figure 5), axes in metres.
+"""Matplotlib figures: the final pile (the paper's Figure 3, coloured by drop order) and its
+force network (Figure 5), axes in metres; the analysis figures (the angle fit, the rose diagram
+of contact normals, the normal-force distribution, the event timeline; `write_figures`) and a
+sweep's angle of repose against the swept value (Figure 4).
 
 Figures are plain `matplotlib.figure.Figure` objects on the Agg canvas: pyplot is never
-imported, no window opens and no global backend is changed.
+imported, no window opens and no global backend is changed. Files are written atomically
+(`save_figure`), like every file of a run directory.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 
+from ..analysis import EVENT_KINDS, ReposeFit, aggregate, fit_angle_of_repose
 from ..io.atomic import publish, temporary_next_to
 from ..io.snapshot import Snapshot
 
@@ -22,14 +28,14 @@ class PlotError(ValueError):
     """A figure cannot be made or written; the message names the argument or file."""
 
 
-def new_axes(figsize=(8.0, 4.0)):
+def new_axes(figsize=(8.0, 4.0), projection: str | None = None):
     """A fresh Axes on its own Agg figure (no pyplot, no window)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
-    return fig.add_subplot()
+    return fig.add_subplot(projection=projection)
 
 
 def _frame(ax, snap: Snapshot, margin: float = 0.05) -> None:
@@ -147,3 +153,139 @@ def save_figure(fig, path, dpi: int = 200) -> Path:
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path
+
+
+# ---- the analysis figures ----------------------------------------------------------------------
+
+
+def write_figures(snap: Snapshot, results: dict[str, Any], out: str | Path) -> list[Path]:
+    """The analysis figures of one run as PNG files in `out`: analysis_rose.png,
+    analysis_forces.png, analysis_angle.png and, when `results` (analyze_run's) has events,
+    analysis_events.png."""
+    out = Path(out)
+    final = results.get("final", results)
+    ax = new_axes((5, 5), projection="polar")
+    plot_rose(final["orientation"], ax)
+    files = [save_figure(ax, out / "analysis_rose.png", dpi=120)]
+    ax = new_axes((5, 4))
+    plot_force_distribution(final["normal_force"], ax)
+    files.append(save_figure(ax, out / "analysis_forces.png", dpi=120))
+    ax = new_axes((9, 4.5))
+    plot_angle_fit(snap, ax)
+    files.append(save_figure(ax, out / "analysis_angle.png", dpi=120))
+    if "events" in results:
+        ax = new_axes((9, 3.5))
+        plot_event_timeline(results["events"]["list"], ax)
+        files.append(save_figure(ax, out / "analysis_events.png", dpi=120))
+    return files
+
+
+def plot_rose(orientation: dict[str, Any], ax, label: str | None = None, color: str = "C0") -> None:
+    """Rose diagram of contact normals on a polar axis (the [0, 180) bins mirrored)."""
+    c = np.radians(np.asarray(orientation["bin_centres"], dtype=float))
+    f = np.asarray(orientation["fraction"], dtype=float)
+    if len(c) == 0:
+        return
+    width = c[1] - c[0] if len(c) > 1 else np.pi
+    ax.bar(np.concatenate([c, c + np.pi]), np.concatenate([f, f]), width=width, bottom=0.0,
+           color=color, alpha=0.7, edgecolor="k", linewidth=0.3, label=label)
+    ax.set_title(f"contact orientations (n = {orientation['n']})")
+
+
+def plot_force_distribution(nf: dict[str, Any], ax, label: str | None = None) -> None:
+    """P(f), f = F_n / <F_n>, on a log axis against the exponential exp(-f)."""
+    e = np.asarray(nf.get("edges") or [], dtype=float)
+    d = np.asarray(nf.get("density") or [], dtype=float)
+    if len(e) < 2:
+        return
+    xc = 0.5 * (e[1:] + e[:-1])
+    ok = d > 0
+    ax.semilogy(xc[ok], d[ok], "o-", ms=3, label=label or f"n = {nf['n']}")
+    ax.semilogy(xc, np.exp(-xc), "k--", lw=0.8, label="exp(-f)")
+    ax.set_xlabel("f = F_n / <F_n>")
+    ax.set_ylabel("P(f)")
+    ax.legend()
+
+
+def plot_angle_fit(snap: Snapshot, ax, title: str | None = None) -> ReposeFit:
+    """The pile (discs of the pile grey, surface discs dark, apart discs light) with the two
+    fitted flanks and their angles."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
+
+    fit = fit_angle_of_repose(snap)
+    s = fit.surface
+    colours = np.where(s.pile, "0.7", "0.92").astype(object)
+    colours[s.discs] = "0.35"
+    circles = [Circle((float(p[0]), float(p[1])), float(r)) for p, r in zip(snap.position, snap.radius)]
+    ax.add_collection(PatchCollection(circles, facecolors=list(colours), edgecolors="none"))
+    for f, col in ((fit.left, "C3"), (fit.right, "C0")):
+        if math.isnan(f.angle):
+            continue
+        ax.plot(f.points[:, 0], f.points[:, 1], ".", color=col, ms=4)
+        xa, xb = f.x_range
+        cx, cy = f.centre
+        dx, dy = f.direction
+        ts = np.array([(xa - cx) / dx, (xb - cx) / dx])
+        ax.plot(cx + ts * dx, cy + ts * dy, "-", color=col, lw=1.5,
+                label=f"{f.side}: {f.angle:.1f} +- {f.error:.1f} deg")
+    ax.axhline(0.0, color="k", lw=0.8)
+    if len(snap.radius):
+        pad = float(snap.radius.max())
+        pile = s.pile if s.pile.any() else np.ones(snap.n_discs, dtype=bool)
+        ax.set_xlim(float((snap.position[pile, 0]).min()) - 3 * pad, float((snap.position[pile, 0]).max()) + 3 * pad)
+        ax.set_ylim(-pad, max(fit.height, pad) * 1.15 + pad)
+    ax.set_aspect("equal")
+    if ax.get_legend_handles_labels()[0]:  # no flank could be fitted on a tiny pile
+        ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title or "angle of repose")
+    return fit
+
+
+def plot_event_timeline(events: list[dict[str, Any]], ax) -> None:
+    """The events (analyze_run's list) against time, one line a kind, marker area ~ size."""
+    for k, kind in enumerate(EVENT_KINDS):
+        ev = [e for e in events if e["kind"] == kind]
+        if not ev:
+            continue
+        t = [0.5 * (e["t_start"] + e["t_end"]) for e in ev]
+        sz = [e["size"] for e in ev]
+        ax.scatter(t, [k] * len(t), s=8 + 6 * np.asarray(sz, dtype=float), alpha=0.5, label=f"{kind} ({len(ev)})")
+    ax.set_yticks(range(len(EVENT_KINDS)))
+    ax.set_yticklabels([k.replace("_", " ") for k in EVENT_KINDS])
+    ax.set_xlabel("time (s)")
+    ax.set_title("events (marker area ~ size)")
+
+
+# ---- sweeps ----------------------------------------------------------------------------------
+
+
+def plot_angle_vs(rows: list[dict[str, Any]], x: str, keys: list[str], path: Path, title: str | None = None,
+                  together: Sequence[str] = ()) -> Path:
+    """Figure 4 of a sweep's result rows (results.csv): angle of repose (mean of both flanks,
+    over seeds; error bars one standard deviation) against the swept value x, one line per
+    combination of the other keys, written to `path`. together: keys that change with x
+    (zipped with it in the sweep file); they are not other series but named in the axis label."""
+    together = [k for k in together if k != x]
+    others = [k for k in keys if k != x and k not in together]
+    ax = new_axes((6, 4.5))
+    for key, pts in aggregate(rows, x, others).items():
+        xs = [float(p[0]) for p in pts]
+        label = ", ".join(f"{k} = {v}" for k, v in zip(others, key)) or None
+        ax.errorbar(xs, [p[1] for p in pts], yerr=[p[2] for p in pts], marker="o", capsize=3, label=label)
+    if together:
+        pairs = {}
+        for r in rows:
+            pairs.setdefault(r.get(x), tuple(r.get(k) for k in together))
+        ticks = sorted(pairs, key=float)
+        ax.set_xticks([float(t) for t in ticks])
+        ax.set_xticklabels([f"{t}\n" + "\n".join(f"{v}" for v in pairs[t]) for t in ticks], fontsize=8)
+        ax.set_xlabel(f"{x} (below: {', '.join(together)})")
+    else:
+        ax.set_xlabel(x)
+    ax.set_ylabel("angle of repose (deg)")
+    ax.set_title(title or "angle of repose (mean of both flanks, +- 1 std over seeds)")
+    if others:
+        ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return save_figure(ax, path, dpi=120)
