@@ -20,6 +20,7 @@ import argparse
 from pathlib import Path
 
 from taichi_pile.experiments import sweep as sw
+from taichi_pile.viz.figures import new_axes, save_figure
 
 
 def sweep_file(path: Path, name: str, zipped: dict, args) -> Path:
@@ -56,12 +57,7 @@ def main(argv=None):
     }
     dirs = {k: sw.run_sweep(f, workers=args.workers, scheduler=args.scheduler) for k, f in files.items()}
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    ax = new_axes((6.5, 4.5))
     for k, (name, key) in enumerate((("discs", "material.mu_s"), ("medium", "floor.mu_s"))):
         rows = [r for r in sw.read_results(dirs[name] / "results.csv") if r.get("status") in ("ran", "cached")]
         for _, pts in sw.aggregate(rows, key, []).items():
@@ -72,8 +68,7 @@ def main(argv=None):
     ax.set_title(f"angle of repose, {args.n_discs} discs, {args.seeds} seeds a point (+- 1 std)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "angle_vs_friction.png", dpi=130)
+    save_figure(ax, out / "angle_vs_friction.png", dpi=130)
     print(f"wrote {out / 'angle_vs_friction.png'}")
     for name, d in dirs.items():
         print(f"{name}: {d / 'results.csv'}")

@@ -27,6 +27,7 @@ import numpy as np
 
 import taichi_pile as tp
 from taichi_pile import analysis as an
+from taichi_pile.viz import figures as plots
 
 
 def run_or_load(cfg, path: Path):
@@ -73,38 +74,29 @@ def main(argv=None):
     (out / "compare.json").write_text(json.dumps(results, indent=2) + "\n")
     print(an.format_table(list(results.values())))
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from taichi_pile.viz import figures as plots
+    from matplotlib.figure import Figure
 
     finals = {name: run.final for name, run in runs.items()}
-    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
-    for ax, (name, snap) in zip(axes, finals.items()):
-        an.plot_angle_fit(snap, ax, title=f"({'ab'[list(finals).index(name)]}) {name}")
+    fig = Figure(figsize=(14, 4.5), layout="constrained")
+    for ax, (name, snap) in zip(fig.subplots(1, 2), finals.items()):
+        plots.plot_angle_fit(snap, ax, title=f"({'ab'[list(finals).index(name)]}) {name}")
     fig.suptitle("Figure 3: the piles (dark: surface discs) and their angles of repose")
-    fig.tight_layout()
-    fig.savefig(out / "compare_piles.png", dpi=130)
-    plt.close(fig)
+    plots.save_figure(fig, out / "compare_piles.png", dpi=130)
 
-    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
-    for ax, (name, snap) in zip(axes, finals.items()):
+    fig = Figure(figsize=(14, 4.5), layout="constrained")
+    for ax, (name, snap) in zip(fig.subplots(1, 2), finals.items()):
         plots.plot_force_network(snap, ax=ax, title=f"({'ab'[list(finals).index(name)]}) {name}")
     fig.suptitle("Figure 5: force networks (line width ~ normal force)")
-    fig.tight_layout()
-    fig.savefig(out / "compare_forces.png", dpi=130)
-    plt.close(fig)
+    plots.save_figure(fig, out / "compare_forces.png", dpi=130)
 
-    fig = plt.figure(figsize=(14, 9))
+    fig = Figure(figsize=(14, 9), layout="constrained")
     for k, (name, res) in enumerate(results.items()):
         f = res["final"]
         ax = fig.add_subplot(2, 3, 3 * k + 1, projection="polar")
-        an.plot_rose(f["orientation"], ax, color=f"C{k}")
+        plots.plot_rose(f["orientation"], ax, color=f"C{k}")
         ax.set_title(f"{name}: contact orientations", fontsize=10)
         ax = fig.add_subplot(2, 3, 3 * k + 2)
-        an.plot_force_distribution(f["normal_force"], ax, label=name)
+        plots.plot_force_distribution(f["normal_force"], ax, label=name)
         ax.set_title(f"{name}: normal forces", fontsize=10)
         ax = fig.add_subplot(2, 3, 3 * k + 3)
         dist = {int(z): n for z, n in f["coordination"]["distribution"].items()}
@@ -115,9 +107,7 @@ def main(argv=None):
         ax.set_title(f"{name}: angle {_n(f['angle_left'])} / {_n(f['angle_right'])} deg, packing "
                      f"{_n(f['packing_fraction'], 3)}, psi6 {_n(f['psi6'], 2)}, "
                      f"z {_n(f['coordination']['mean'], 2)}", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "compare_measures.png", dpi=120)
-    plt.close(fig)
+    plots.save_figure(fig, out / "compare_measures.png", dpi=120)
     if args.figure:
         write_figure3_5(runs, args.figure)
         print(f"wrote {args.figure}")
@@ -128,8 +118,6 @@ def write_figure3_5(runs, path, dpi=90):
     """Figures 3 and 5 together: the piles coloured by drop order (top) and their force networks
     (bottom), monodisperse left, polydisperse right, on the same scale."""
     from matplotlib.figure import Figure
-
-    from taichi_pile.viz import figures as plots
 
     finals = {name: run.final for name, run in runs.items()}
     n_order = max(s.n_discs for s in finals.values())
