@@ -492,3 +492,18 @@ def test_analyze_run_json_table_and_figures(tmp_path):
     assert names == ["analysis_angle.png", "analysis_events.png", "analysis_forces.png", "analysis_rose.png"]
     assert all((tmp_path / n).stat().st_size > 1000 for n in names)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["analysis.json", *names]  # no temporary left
+
+
+def test_schema_paths_and_a_shared_context():
+    snap = make_snapshot(hex_pile(30.0, 0.12), R)
+    res = {"final": an.analyze(snap), "events": {"summary": an.event_summary([])}}
+    for f in an.SCHEMA:  # every reported number is where the schema says
+        node = res
+        for step in f.path:
+            assert step in node, f.key
+            node = node[step]
+    assert an.result_columns(res)["coordination"] == res["final"]["coordination"]["mean"]
+    ctx = an.PileContext.of(snap)
+    assert an.coordination(snap, ctx=ctx) == an.coordination(snap)
+    assert an.floor_pressure(snap, ctx=ctx) == an.floor_pressure(snap)
+    assert an.fit_angle_of_repose(snap, ctx=ctx).angles == an.fit_angle_of_repose(snap).angles

@@ -99,3 +99,14 @@ def test_sweep_two_points_local_cluster_resumed(tmp_path, monkeypatch, taichi_ru
         sw.run_sweep(f, scheduler=cluster.scheduler_address, progress=False)
     rows = list(csv.DictReader(open(out / "results.csv")))
     assert [r["status"] for r in rows] == ["cached", "cached"]
+
+
+def test_result_columns_are_the_analysis_schema():
+    # the header of results.csv: a file format, kept as it is
+    assert sw.RESULT_COLUMNS == [
+        "seed", "run", "status", "n_discs", "n_pile", "n_apart", "height", "angle_left", "angle_left_err",
+        "angle_right", "angle_right_err", "angle_mean", "packing_fraction", "psi6", "psi6_core",
+        "coordination", "coordination_core", "floor_contacts", "rattler_fraction", "static_fraction",
+        "fabric_anisotropy", "fabric_direction", "force_std", "floor_dip_ratio",
+        "n_avalanches", "n_landslides", "n_rearrangements", "n_craters", "wall_time",
+    ]
