@@ -106,13 +106,15 @@ def test_a_full_contact_table_raises_and_names_the_setting(make_sim):
 
 
 def test_a_full_neighbour_list_raises_and_names_the_setting(make_sim):
+    """Adding discs builds the lists for their initial contacts: the third neighbour of disc 0
+    (full lists) or the disc that brings it there (half lists) is refused when it is added."""
     sim = make_sim(config(numerics=dict(max_neighbours=2)))
     sim.add_disc((0.0, 0.5), 0.02)
-    for k in range(3):  # three discs within the skin of disc 0
-        a = 2 * math.pi * k / 3
-        sim.add_disc((0.0411 * math.cos(a), 0.5 + 0.0411 * math.sin(a)), 0.02)
-    with pytest.raises(tp.CapacityError, match="numerics.max_neighbours"):
-        sim.advance(1)
+    with pytest.raises(tp.CapacityError, match="neighbour list is full.*numerics.max_neighbours"):
+        for k in range(3):  # three discs within the skin of disc 0
+            a = 2 * math.pi * k / 3
+            sim.add_disc((0.0411 * math.cos(a), 0.5 + 0.0411 * math.sin(a)), 0.02)
+    assert sim.n_discs == 4  # the disc is in; the run cannot go on with its list full
 
 
 def settled_block(sim, n, steps=60000):
