@@ -29,6 +29,7 @@ _LAZY = {
     "StabilityError": ("engine.errors", "StabilityError"),
     "CapacityError": ("engine.errors", "CapacityError"),
     "deposit": ("experiments.deposition", "deposit"),
+    "export": ("io.export", "export"),
     "write_movie": ("viz.movie", "write_movie"),
     "write_still": ("viz.movie", "write_still"),
     "analysis": ("analysis", None),

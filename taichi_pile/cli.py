@@ -132,6 +132,17 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    import taichi_pile as tp
+    from .io.export import EXTENSIONS
+
+    run = tp.load_run(args.run_dir)
+    out = Path(args.out) if args.out else run.path / "export" / f"{run.path.name}{EXTENSIONS[args.format]}"
+    path = tp.export(run, out, format=args.format, frames=args.frames, progress=True)
+    print(path)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .experiments.bench import main as bench_main
 
@@ -189,6 +200,13 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--scheduler", help="address of an existing Dask scheduler, tcp://host:port")
     w.add_argument("--out", help="sweep directory (default: from the sweep file)")
     w.set_defaults(func=cmd_sweep)
+
+    x = sub.add_parser("export", help="write a run for OVITO, ParaView or LAMMPS (xyz, vtk, lammps-dump, lammps-data)")
+    x.add_argument("run_dir")
+    x.add_argument("--format", required=True, choices=("xyz", "vtk", "lammps-dump", "lammps-data"))
+    x.add_argument("--frames", help="all (default), final (default for lammps-data), or T0:T1 in seconds")
+    x.add_argument("--out", help="file to write (default: RUN_DIR/export/<run name>.<xyz|pvd|dump|data>)")
+    x.set_defaults(func=cmd_export)
 
     b = sub.add_parser("bench", help="print engine throughput (disc-steps per second)")
     b.add_argument("--quick", action="store_true", help="N = 600 only")
