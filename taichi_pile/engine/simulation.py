@@ -451,6 +451,23 @@ class Simulation:
                 e += 0.5 * self.discs.inertia[i] * w * w
         return e
 
+    # ---- checkpoints (engine/checkpoint.py) --------------------------------------------------
+    def save(self, path):
+        """Write the exact state (every field in its own dtype, the step count, the
+        configuration) to one .npz file, atomically, and return its path; Simulation.load
+        continues it bit for bit."""
+        from . import checkpoint
+
+        return checkpoint.save(self, path)
+
+    @classmethod
+    def load(cls, path) -> "Simulation":
+        """A new Simulation in the state that save() wrote to `path`; a foreign, older or
+        corrupt file raises CheckpointError (a RunError) naming it."""
+        from . import checkpoint
+
+        return checkpoint.load(cls, path)
+
 
 
 def kernel_mode_for(cfg: Config, capacity: int, arch: str) -> str:

@@ -1,0 +1,96 @@
+"""Simulation.save / Simulation.load: the exact state on disk. A world saved mid-collision,
+loaded into a fresh Simulation and stepped on is bit-identical to the one never saved; a
+foreign or older file is refused in one message naming it."""
+
+from dataclasses import fields
+
+import numpy as np
+import pytest
+
+import taichi_pile as tp
+from conftest import config
+from taichi_pile.engine.checkpoint import CheckpointError, state_arrays
+
+N_DISCS = 20
+
+
+def _block(sim) -> None:
+    """4 rows of 5 discs in a loose hexagonal block just above the floor, jostled and spinning:
+    under gravity they settle into contacts both static and sliding, with neighbour rebuilds."""
+    rng = np.random.default_rng(7)
+    r = 0.01 * (1 + 0.02 * rng.random(N_DISCS))
+    x = np.tile(np.arange(5) * 0.0206, 4) + np.repeat([0.0, 0.0103, 0.0, 0.0103], 5)
+    y = np.repeat(0.0103 + np.arange(4) * 0.01784, 5)
+    v, w = rng.normal(0, 0.01, (N_DISCS, 2)), rng.normal(0, 0.5, N_DISCS)
+    for k in range(N_DISCS):
+        sim.add_disc((x[k], y[k]), r[k], velocity=v[k], omega=w[k])
+
+
+def _assert_same(a: tp.Snapshot, b: tp.Snapshot) -> None:
+    assert a.time == b.time and a.step == b.step
+    for f in fields(a):
+        if f.name not in ("time", "step", "contacts"):
+            assert np.array_equal(getattr(a, f.name), getattr(b, f.name)), f.name
+    for f in fields(a.contacts):
+        assert np.array_equal(getattr(a.contacts, f.name), getattr(b.contacts, f.name)), f.name
+
+
+CFG = config(rotation=True, dt=4e-6, material={"mu_s": 0.3, "mu_d": 0.2}, deposition={"n_discs": N_DISCS})
+
+
+def test_a_loaded_simulation_continues_bit_for_bit(make_sim, tmp_path):
+    sim = make_sim(CFG, capacity=N_DISCS)
+    _block(sim)
+    sim.advance(12500)
+    sim.gravity = (0.5, -9.81)  # a run-time parameter, not in the configuration: saved too
+    path = sim.save(tmp_path / "state.npz")
+    at_save = sim.snapshot()
+    builds, contacts_at_save = sim.neighbour_builds, at_save.contacts
+    assert len(contacts_at_save) > N_DISCS and contacts_at_save.static.any() and not contacts_at_save.static.all()
+
+    loaded = tp.Simulation.load(path)
+    assert loaded.step_count == 12500 and loaded.time == sim.time and loaded.n_discs == N_DISCS
+    assert loaded.gravity == (0.5, -9.81) and loaded.cfg == CFG
+    _assert_same(loaded.snapshot(), at_save)
+    for name, a in state_arrays(sim).items():  # both contact buffers, grid, error record, maxima
+        assert np.array_equal(a, state_arrays(loaded)[name]), name
+
+    for chunk in (2000, 3000):
+        sim.advance(chunk)
+        loaded.advance(chunk)
+        _assert_same(loaded.snapshot(), sim.snapshot())
+    # the continuation did what needs the saved history: rebuilt the lists, changed contacts
+    assert sim.neighbour_builds > builds and loaded.neighbour_builds == sim.neighbour_builds
+    assert loaded.max_overlap == sim.max_overlap and loaded.max_stability_index == sim.max_stability_index
+    assert not np.array_equal(sim.snapshot().position, at_save.position)
+
+
+def test_the_checkpoint_is_float64_and_names_its_format(make_sim, tmp_path):
+    sim = make_sim(CFG, capacity=N_DISCS)
+    _block(sim)
+    with np.load(sim.save(tmp_path / "s.npz")) as data:
+        assert str(data["format"]) == "taichi-pile-checkpoint" and int(data["version"]) == 1
+        assert data["discs.gear"].dtype == np.float64 and data["discs.gear"].shape == (N_DISCS, 5, 2)
+        assert data["discs.gear_phi"].shape[:2] == (N_DISCS, 5)
+        assert data["table.delta_t"].dtype == np.float64 and data["table.partner"].shape[0] == 2
+        assert int(data["capacity"]) == N_DISCS
+
+
+def test_a_foreign_or_older_file_is_refused_naming_it(make_sim, tmp_path):
+    foreign = tmp_path / "foreign.npz"
+    np.savez(foreign, x=np.zeros(3))
+    with pytest.raises(CheckpointError, match=r"foreign\.npz: not a taichi-pile checkpoint"):
+        tp.Simulation.load(foreign)
+    sim = make_sim(CFG, capacity=N_DISCS)
+    _block(sim)
+    with np.load(sim.save(tmp_path / "s.npz")) as data:
+        arrays = dict(data)
+    np.savez(tmp_path / "old.npz", **dict(arrays, version=np.int64(0)))
+    with pytest.raises(CheckpointError, match=r"old\.npz: checkpoint format version 0"):
+        tp.Simulation.load(tmp_path / "old.npz")
+    del arrays["table.vt_prev"]
+    np.savez(tmp_path / "other.npz", **arrays)
+    with pytest.raises(CheckpointError, match=r"other\.npz: written by another version.*table\.vt_prev"):
+        tp.Simulation.load(tmp_path / "other.npz")
+    with pytest.raises(tp.RunError, match="missing.npz: no such checkpoint"):
+        tp.Simulation.load(tmp_path / "missing.npz")
