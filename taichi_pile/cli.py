@@ -54,6 +54,8 @@ def _free_run_dir(name: str) -> Path:
 def cmd_run(args) -> int:
     import taichi_pile as tp
 
+    if args.resume:
+        return cmd_resume(args)
     cfg = tp.Config.from_toml(args.config) if args.config else tp.Config()
     overrides = _parse_sets(args.set)
     if overrides:
@@ -70,6 +72,21 @@ def cmd_run(args) -> int:
     print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
           f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
     run = tp.deposit(cfg, out=out, progress=not args.quiet)
+    return _report(tp, run, cfg, args)
+
+
+def cmd_resume(args) -> int:
+    """`taichi-pile run --resume RUN_DIR`: go on from the run's latest checkpoint."""
+    import taichi_pile as tp
+
+    if args.config or args.set or args.out or args.overwrite:
+        return _error("--resume RUN_DIR: takes no CONFIG, --set, --out or --overwrite (the run keeps its own)")
+    print(f"taichi-pile: resuming {args.resume} from its checkpoint", file=sys.stderr)
+    run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True)
+    return _report(tp, run, run.config, args)
+
+
+def _report(tp, run, cfg, args) -> int:
     s = run.summary
     print(f"run:           {run.path}")
     print(f"discs:         {s['n_discs']} ({s['discs_apart_from_pile']} apart from the pile)")
@@ -168,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true", help="replace an existing run directory at --out")
     r.add_argument("--no-movie", action="store_true", help="do not write the movie")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--resume", metavar="RUN_DIR", help="go on with an interrupted run from its latest checkpoint")
     r.set_defaults(func=cmd_run)
 
     m = sub.add_parser("movie", help="render a run directory into a movie (.mp4 or .gif)")

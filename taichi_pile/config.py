@@ -247,9 +247,11 @@ class Deposition:
 @dataclass(frozen=True)
 class Output:
     """What a deposition run writes: snapshots every `snapshot_every` s of simulated time,
+    a checkpoint (the exact state, to resume from) every `checkpoint_every` s of wall time,
     and (from the CLI) a movie in `movie_dir` at `fps`, coloured by `colour_by`."""
 
     snapshot_every: float = 0.05
+    checkpoint_every: float = 60.0
     movie: bool = True
     movie_dir: str = "movies"
     fps: int = 30
@@ -258,6 +260,9 @@ class Output:
 
     def validate(self, prefix: str = "output") -> None:
         _positive(f"{prefix}.snapshot_every", self.snapshot_every)
+        _positive(f"{prefix}.checkpoint_every", self.checkpoint_every)
+        if not math.isfinite(self.checkpoint_every):
+            _fail(f"{prefix}.checkpoint_every", f"must be a finite number of seconds, got {self.checkpoint_every!r}")
         if not isinstance(self.fps, int) or isinstance(self.fps, bool) or self.fps < 1:
             _fail(f"{prefix}.fps", f"must be an integer >= 1, got {self.fps!r}")
         _one_of(f"{prefix}.colour_by", self.colour_by, COLOUR_MODES)

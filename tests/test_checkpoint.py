@@ -2,6 +2,7 @@
 loaded into a fresh Simulation and stepped on is bit-identical to the one never saved; a
 foreign or older file is refused in one message naming it."""
 
+import json
 from dataclasses import fields
 
 import numpy as np
@@ -94,3 +95,82 @@ def test_a_foreign_or_older_file_is_refused_naming_it(make_sim, tmp_path):
         tp.Simulation.load(tmp_path / "other.npz")
     with pytest.raises(tp.RunError, match="missing.npz: no such checkpoint"):
         tp.Simulation.load(tmp_path / "missing.npz")
+
+
+# ---- a deposition killed and resumed ------------------------------------------------------------
+
+RUN_CFG = config(dt=1.2e-5, numerics={"kernel_mode": "serial"},
+                 deposition={"n_discs": 100, "drop_point": [0.0, 0.3], "jitter": 0.02, "interval": 0.025,
+                             "final_settle_max": 0.3, "diameters": {"min": 0.01, "max": 0.02}},
+                 output={"snapshot_every": 0.1, "checkpoint_every": 0.2, "movie": False})
+
+CHILD = """
+import sys
+import taichi_pile as tp
+tp.init(arch="cpu", precision="f64", offline_cache_dir=sys.argv[3])
+tp.deposit(tp.Config.from_toml(sys.argv[1]), out=sys.argv[2], progress=False)
+"""
+
+
+def _frames_equal(a: tp.Run, b: tp.Run) -> None:
+    assert a.manifest["frames"] == b.manifest["frames"]
+    for fa, fb in zip(a.snapshots, b.snapshots):
+        _assert_same(fa, fb)
+
+
+def test_a_killed_deposition_resumes_to_the_same_pile(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    from taichi_pile.cli import main
+
+    reference = tp.deposit(RUN_CFG, out=tmp_path / "reference", progress=False)
+    assert not (reference.path / "checkpoint.npz").exists()  # removed once complete
+
+    RUN_CFG.to_toml(tmp_path / "run.toml")
+    cache = os.environ.get("TAICHI_PILE_CACHE") or str(tmp_path / "cache")
+    out = tmp_path / "killed"
+    root = Path(__file__).resolve().parent.parent
+    child = subprocess.Popen([sys.executable, "-c", CHILD, str(tmp_path / "run.toml"), str(out), cache],
+                             cwd=root, env=dict(os.environ, PYTHONPATH=str(root)))
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "checkpoint.npz").exists():
+            assert child.poll() is None and time.monotonic() < deadline, "the run wrote no checkpoint"
+            time.sleep(0.02)
+        delay = float(np.random.default_rng().uniform(0.0, 1.5))
+        time.sleep(delay)
+        assert child.poll() is None, f"the run ended within {delay:.2f} s of its first checkpoint"
+        child.send_signal(signal.SIGKILL)
+    finally:
+        child.kill()
+        child.wait()
+    assert not tp.load_run(out, allow_incomplete=True).complete
+    with np.load(out / "checkpoint.npz") as data:  # the kill came mid-run
+        resumed_from = json.loads(str(data["python_state"]))["_steps"]
+    assert 0 < resumed_from < reference.summary["steps"]
+
+    assert main(["run", "--resume", str(out), "--quiet", "--no-movie"]) == 0
+    resumed = tp.load_run(out)
+    assert not (out / "checkpoint.npz").exists()
+    _assert_same(resumed.final, reference.final)
+    _frames_equal(resumed, reference)
+    for key in ("config", "arch", "precision", "kernel_mode", "complete", "final"):
+        assert resumed.manifest[key] == reference.manifest[key], key
+    for key in ("n_discs", "simulated_time", "steps", "disc_steps", "settled", "max_overlap_m",
+                "max_stability_index", "neighbour_builds", "frames", "stopped_early"):
+        assert resumed.summary[key] == reference.summary[key], (key, delay)
+
+
+def test_resume_refuses_a_complete_run_and_a_run_without_checkpoint(tmp_path):
+    from taichi_pile.io.rundir import RunWriter
+
+    RunWriter(tmp_path / "young", manifest={"config": RUN_CFG.to_dict()})
+    with pytest.raises(tp.RunError, match="checkpoint.npz: missing"):
+        tp.deposit(None, out=tmp_path / "young", resume=True)
+    with pytest.raises(tp.RunError, match="no such run directory"):
+        tp.deposit(None, out=tmp_path / "nothing", resume=True)

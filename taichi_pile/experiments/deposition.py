@@ -5,14 +5,25 @@ drift), the way HOOMD's writers run on triggers: a release of the next disc, a s
 to the run directory, a settling check. Between events the engine runs without Python work.
 The run directory (io/rundir.py) is marked complete only after the final state and
 summary.json are written.
+
+Checkpoints: every `output.checkpoint_every` seconds of wall time, and when the process gets
+SIGINT or SIGTERM, the run writes `checkpoint.npz` into its directory: the Simulation's exact
+state (engine/checkpoint.py) with the deposition's own state and the run writer's manifest
+as extra arrays. It is taken at an event boundary, before the events of that step, so
+deposit(cfg, out=..., resume=True) goes on from it exactly: with the serial kernel a run
+killed at any moment and resumed ends with the same frames, manifest and final.npz as a run
+never interrupted. The checkpoint is removed once the run is complete.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import platform
+import signal
 import time
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,12 +31,15 @@ import numpy as np
 
 from ..config import Config
 from ..io.rundir import Run, RunWriter
+from ..io.snapshot import RunError
 from ..progress import ProgressBar
 
 # The time a disc takes to fall from the drop point and come to rest, for the ETA only.
 _FALL_TIME_GUESS = 1.0
 # While the drop point is occupied, try again after this many steps.
 _BLOCKED_RETRY = 20
+# The latest checkpoint of a run, in its directory.
+CHECKPOINT = "checkpoint.npz"
 
 
 def release_plan(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
@@ -57,16 +71,20 @@ class Periodic:
 
 
 def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", progress: bool = True,
-            simulation=None) -> Run:
+            simulation=None, resume: bool = False) -> Run:
     """Run the deposition of cfg and return the Run written to `out`.
 
     out must not hold a run already. progress: a progress bar on stderr (simulated time, discs
     released, steps/s, ETA). simulation: an empty Simulation to run in instead of a new one
     (its kernels are compiled already: `sim.reset(cfg)` between runs of one process).
     The returned Run is the same object tp.load_run(out) gives.
+    resume: go on with the interrupted run in `out` from its latest checkpoint (cfg may be
+    None, else it must be the run's configuration; `simulation` is not used).
     """
     from ..engine.simulation import Simulation
 
+    if resume:
+        return _resume(cfg, Path(out), progress)
     cfg = cfg if cfg is not None else Config()
     sim = simulation if simulation is not None else Simulation(cfg)
     if sim.n_discs or sim.capacity < cfg.deposition.n_discs or sim.cfg != cfg:
@@ -77,9 +95,36 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     return Run(out)
 
 
+def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
+    """Continue the run in `out` from its checkpoint (see the module docstring)."""
+    from ..engine.checkpoint import read_extra
+    from ..engine.simulation import Simulation
+
+    path = out / CHECKPOINT
+    if not path.exists():
+        run = Run(out, allow_incomplete=True)  # a missing or foreign directory raises here
+        if run.complete:
+            raise RunError(f"{out}: the run is complete; there is nothing to resume")
+        raise RunError(f"{path}: missing; the run stopped before its first checkpoint: start it again")
+    sim = Simulation.load(path)
+    if cfg is not None and cfg != sim.cfg:
+        raise ValueError(f"cfg: differs from the configuration of the run in {out}; "
+                         f"resume with cfg=None (or the run's own configuration)")
+    state = json.loads(str(read_extra(path)["deposition"]))
+    writer = RunWriter.reopen(out, state.pop("manifest"))
+    deposition = _Deposition(sim.cfg, sim, writer, progress)
+    deposition.restore(state)
+    deposition.run()
+    return Run(out)
+
+
 class _Deposition:
     """The state of one deposition between events: what has been released and when, whether
     the drop point is blocked, and when the final settling must end."""
+
+    # what a checkpoint keeps of it (the rest follows from the configuration)
+    STATE = ("released", "last_release", "blocked_since", "stopped_early", "settled", "disc_steps",
+             "end_step", "wall_before")
 
     def __init__(self, cfg: Config, sim, writer: RunWriter, progress: bool):
         self.cfg, self.sim, self.writer = cfg, sim, writer
@@ -97,40 +142,87 @@ class _Deposition:
         self.stopped_early: str | None = None
         self.settled = False
         self.disc_steps = 0
+        self.end_step: int | None = None  # when the final settling must end
+        self.wall_before = 0.0  # wall time spent before a resume
+        self.interrupted: int | None = None  # the signal that asks for a checkpoint and a stop
         self.by_time = dep.release == "interval"  # progress in simulated time, else in discs
         total = (dep.n_discs - 1) * dep.interval + _FALL_TIME_GUESS if self.by_time else dep.n_discs
         self.bar = ProgressBar(total, label="deposition", enabled=progress)
 
     # ---- the loop --------------------------------------------------------------------------
     def run(self) -> None:
+        with self._signals_noted():
+            self._loop()
+        (self.writer.path / CHECKPOINT).unlink(missing_ok=True)
+
+    def _loop(self) -> None:
         sim = self.sim
         wall0 = time.perf_counter()
-        end_step = None
+        checkpointed = time.monotonic()
         while True:
             step = sim.step_count
+            if self.interrupted or time.monotonic() - checkpointed >= self.cfg.output.checkpoint_every:
+                self.checkpoint(self.wall_before + time.perf_counter() - wall0)
+                checkpointed = time.monotonic()
+                if self.interrupted == signal.SIGINT:
+                    raise KeyboardInterrupt
+                if self.interrupted:
+                    raise SystemExit(128 + self.interrupted)
             if self._releasing() and self._release_due(step):
                 self._release()
             all_out = not self._releasing()
             if self.snapshots.fires(step):
                 self.writer.add_frame(sim.snapshot())
             if all_out:
-                end_step = step + self.final_cap if end_step is None else end_step
+                self.end_step = step + self.final_cap if self.end_step is None else self.end_step
                 if self.checks.fires(step) and step > self.last_release and self._is_settled():
                     self.settled = True
                     break
-                if step >= end_step:
+                if step >= self.end_step:
                     break
             target = self._next_event(step, all_out)
             n_before = sim.n_discs
             sim.advance(target - step)
             self.disc_steps += n_before * (target - step)
             self._progress(time.perf_counter() - wall0)
-        wall = time.perf_counter() - wall0
+        wall = self.wall_before + time.perf_counter() - wall0
         self.bar.close(self._status())
         final = sim.snapshot()
         if self.writer.last_frame_time != final.time:  # the last frame is the final state
             self.writer.add_frame(final)
         self.writer.finish(final, self._summary(final, wall))
+
+    # ---- checkpoints -----------------------------------------------------------------------
+    def checkpoint(self, wall: float) -> None:
+        """Write the run's checkpoint: the simulation, this object's STATE and the manifest."""
+        from ..engine import checkpoint
+
+        state = {k: getattr(self, k) for k in self.STATE}
+        state.update(wall_before=wall, manifest=self.writer.manifest)
+        checkpoint.save(self.sim, self.writer.path / CHECKPOINT, extra={"deposition": json.dumps(state)})
+
+    def restore(self, state: dict) -> None:
+        for k in self.STATE:
+            setattr(self, k, state[k])
+
+    @contextmanager
+    def _signals_noted(self):
+        """SIGINT and SIGTERM only note themselves; the loop checkpoints and stops at its next
+        event. (Outside the main thread no handler can be set: signals act as usual there.)"""
+        def note(signum, _frame):
+            self.interrupted = signum
+
+        previous = {}
+        try:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous[sig] = signal.signal(sig, note)
+        except ValueError:
+            pass
+        try:
+            yield
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
     def _releasing(self) -> bool:
         return self.released < self.dep.n_discs and self.stopped_early is None

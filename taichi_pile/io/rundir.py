@@ -47,6 +47,17 @@ class RunWriter:
         self.manifest_every = manifest_every
         self._write_manifest()
 
+    @classmethod
+    def reopen(cls, path: str | Path, manifest: dict[str, Any], manifest_every: float = 2.0) -> "RunWriter":
+        """A writer that goes on with an interrupted run in `path` from `manifest` (the one a
+        checkpoint holds: frames written after it are written again, under the same names)."""
+        writer = cls.__new__(cls)
+        writer.path = Path(path)
+        writer.manifest = dict(manifest)
+        writer.manifest_every = manifest_every
+        writer._write_manifest()
+        return writer
+
     def _write_manifest(self) -> None:
         write_json_atomic(self.path / "manifest.json", self.manifest)
         self._manifest_written = time.monotonic()
