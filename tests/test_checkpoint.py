@@ -174,3 +174,10 @@ def test_resume_refuses_a_complete_run_and_a_run_without_checkpoint(tmp_path):
         tp.deposit(None, out=tmp_path / "young", resume=True)
     with pytest.raises(tp.RunError, match="no such run directory"):
         tp.deposit(None, out=tmp_path / "nothing", resume=True)
+
+
+@pytest.mark.parametrize("value", [0, -1.0, float("inf"), float("nan"), "60"])
+def test_checkpoint_every_must_be_a_positive_finite_number(value):
+    with pytest.raises(tp.ConfigError, match="output.checkpoint_every"):
+        config(output={"checkpoint_every": value})
+    assert config(output={"checkpoint_every": 0.5}).output.checkpoint_every == 0.5
