@@ -54,6 +54,8 @@ def _free_run_dir(name: str) -> Path:
 def cmd_run(args) -> int:
     import taichi_pile as tp
 
+    if args.resume:
+        return cmd_resume(args)
     cfg = tp.Config.from_toml(args.config) if args.config else tp.Config()
     overrides = _parse_sets(args.set)
     if overrides:
@@ -70,6 +72,21 @@ def cmd_run(args) -> int:
     print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
           f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
     run = tp.deposit(cfg, out=out, progress=not args.quiet)
+    return _report(tp, run, cfg, args)
+
+
+def cmd_resume(args) -> int:
+    """`taichi-pile run --resume RUN_DIR`: go on from the run's latest checkpoint."""
+    import taichi_pile as tp
+
+    if args.config or args.set or args.out or args.overwrite:
+        return _error("--resume RUN_DIR: takes no CONFIG, --set, --out or --overwrite (the run keeps its own)")
+    print(f"taichi-pile: resuming {args.resume} from its checkpoint", file=sys.stderr)
+    run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True)
+    return _report(tp, run, run.config, args)
+
+
+def _report(tp, run, cfg, args) -> int:
     s = run.summary
     print(f"run:           {run.path}")
     print(f"discs:         {s['n_discs']} ({s['discs_apart_from_pile']} apart from the pile)")
@@ -134,6 +151,17 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    import taichi_pile as tp
+    from .io.export import EXTENSIONS
+
+    run = tp.load_run(args.run_dir)
+    out = Path(args.out) if args.out else run.path / "export" / f"{run.path.name}{EXTENSIONS[args.format]}"
+    path = tp.export(run, out, format=args.format, frames=args.frames, progress=True)
+    print(path)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .experiments.bench import run
 
@@ -159,6 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true", help="replace an existing run directory at --out")
     r.add_argument("--no-movie", action="store_true", help="do not write the movie")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--resume", metavar="RUN_DIR", help="go on with an interrupted run from its latest checkpoint")
     r.set_defaults(func=cmd_run)
 
     m = sub.add_parser("movie", help="render a run directory into a movie (.mp4 or .gif)")
@@ -192,6 +221,13 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--out", help="sweep directory (default: from the sweep file)")
     w.set_defaults(func=cmd_sweep)
 
+    x = sub.add_parser("export", help="write a run for OVITO, ParaView or LAMMPS (xyz, vtk, lammps-dump, lammps-data)")
+    x.add_argument("run_dir")
+    x.add_argument("--format", required=True, choices=("xyz", "vtk", "lammps-dump", "lammps-data"))
+    x.add_argument("--frames", help="all (default), final (default for lammps-data), or T0:T1 in seconds")
+    x.add_argument("--out", help="file to write (default: RUN_DIR/export/<run name>.<xyz|pvd|dump|data>)")
+    x.set_defaults(func=cmd_export)
+
     from .experiments.bench import add_arguments as add_bench_arguments
 
     b = sub.add_parser("bench", help="print engine throughput on a dense bed and the paper run")
@@ -219,7 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         return _error(str(exc))
     except KeyboardInterrupt:
-        print("\ntaichi-pile: interrupted; the run directory is marked incomplete", file=sys.stderr)
+        print("\ntaichi-pile: interrupted; the run directory is marked incomplete (a run goes on with "
+              "taichi-pile run --resume RUN_DIR)", file=sys.stderr)
         return 130
     finally:
         warnings.formatwarning = plain_format
