@@ -109,8 +109,8 @@ class ContactForces:
         self.materials = materials
         self.rotation = rotation
         # full neighbour lists (parallel kernels): each disc sums the forces on itself only,
-        # with no atomics, and a pair is evaluated from its owner's side (the smaller index),
-        # so that both discs get bit-identical numbers and the owner alone writes the record
+        # with no atomics; a pair is evaluated once, by its owner (the smaller index), which
+        # writes the record, and its partner gathers the force from that record (gather())
         self.full_lists = full_lists
         self.max_overlap = ti.field(ti.f64, shape=())
         self.max_overlap_ratio = ti.field(ti.f64, shape=())  # overlap / smaller radius
@@ -192,37 +192,31 @@ class ContactForces:
             slot += 1
             deepest = delta_f
             deepest_ratio = delta_f / r_i
-        # the pairs of the neighbour list: (i, j > i), or every j with full lists
+        # the pairs i owns (i, j > i) of its list; with full lists, gather() adds the rest
         for q in range(grid.count(i)):
             j = grid.neighbour(i, q)
             a, b = i, j  # the pair as its owner a sees it
-            if ti.static(self.full_lists):
-                a, b = ti.min(i, j), ti.max(i, j)
             d = discs.position(a) - discs.position(b)
             r_a, r_b = discs.radius[a], discs.radius[b]
             reach = r_a + r_b
             dist2 = d.dot(d)
-            if dist2 < reach * reach:
+            if j > i and dist2 < reach * reach:
                 dist = ti.sqrt(dist2)
                 n = d / dist
                 m_a, m_b = discs.mass[a], discs.mass[b]
                 w_a, w_b = 0.0, 0.0
                 if ti.static(self.rotation):
                     w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
-                owns = a == i
                 f, f_t, static, gamma_t, gamma_n = self._contact(DISC, a, b, n, reach - dist,
                                                                  discs.velocity(a, dt) - discs.velocity(b, dt), m_a,
                                                                  m_b, r_a * w_a + r_b * w_b, old, new, slot, table,
-                                                                 dt, owns)
-                if owns:
-                    f_i += f
-                    slot += 1
-                else:
-                    f_i -= f  # Newton's third law, exactly: the owner's force, reversed
+                                                                 dt, True)
+                f_i += f
+                slot += 1
                 tau_i += -r_i * f_t  # -R F_t on both discs of a pair
                 rate_i += static * self._stability_rate(gamma_t, gamma_n, m_i)
                 n_static_i += static
-                if ti.static(not self.full_lists):  # half lists: j's share, atomically
+                if ti.static(not self.full_lists):  # half lists (serial): j's share here
                     discs.force[j] -= f
                     if ti.static(self.rotation):
                         discs.torque[j] += -r_b * f_t
@@ -238,6 +232,47 @@ class ContactForces:
             ti.atomic_max(self.max_overlap[None], deepest)
         if deepest_ratio > self.max_overlap_ratio[None]:
             ti.atomic_max(self.max_overlap_ratio[None], deepest_ratio)
+        discs.force[i] += f_i
+        if ti.static(self.rotation):
+            discs.torque[i] += tau_i
+        discs.stability_rate[i] += rate_i
+        discs.n_static[i] += n_static_i
+
+    @ti.func
+    def gather(self, i, discs: ti.template(), grid: ti.template(), table: ti.template()):
+        """With full lists, after every disc's evaluate(): add to disc i the pairs (j, i), j < i,
+        that j owns, from the records j has just written (F_n, F_t), with the normal computed
+        as j computed it; each pair is evaluated once, by its owner, and no disc writes
+        another's sums, so there are no atomics and the order of every sum is fixed."""
+        new = 1 - table.parity[None]
+        r_i, m_i = discs.radius[i], discs.mass[i]
+        f_i = ti.Vector([0.0, 0.0])
+        tau_i = 0.0
+        rate_i = 0.0
+        n_static_i = 0
+        for q in range(grid.count(i)):
+            j = grid.neighbour(i, q)
+            if j < i:
+                d = discs.position(j) - discs.position(i)  # the pair as its owner j sees it
+                reach = discs.radius[j] + r_i
+                dist2 = d.dot(d)
+                if dist2 < reach * reach:
+                    s = table.find(new, j, i)
+                    if s >= 0:  # (< 0 only when j's table overflowed: j's error stops the run)
+                        n = d / ti.sqrt(dist2)
+                        t = ti.Vector([-n[1], n[0]])
+                        f_n = table.normal_force[new, j, s]
+                        f_t = table.tangential_force[new, j, s]
+                        f_i -= f_n * n + f_t * t  # Newton's third law: the owner's force, reversed
+                        tau_i += -r_i * f_t
+                        static = ti.cast(table.mode[new, j, s] == STATIC, ti.i32)
+                        if static:
+                            m_j = discs.mass[j]
+                            mats = self.materials
+                            gamma_n = _normal_damping(mats.zeta[DISC], _reduced_mass(m_j, m_i), mats.k_n[DISC])
+                            gamma_t = mats.gamma_t_of(DISC, ti.min(m_j, m_i))
+                            rate_i += self._stability_rate(gamma_t, gamma_n, m_i)
+                        n_static_i += static
         discs.force[i] += f_i
         if ti.static(self.rotation):
             discs.torque[i] += tau_i

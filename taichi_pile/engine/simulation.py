@@ -219,6 +219,9 @@ class Simulation:
             self.discs.n_static[i] = 0
         for i in range(n):
             self.forces.evaluate(i, self.discs, self.grid, self.table, self.errors, dt)
+        if ti.static(self.forces.full_lists):
+            for i in range(n):
+                self.forces.gather(i, self.discs, self.grid, self.table)
 
     @ti.func
     def _phase_correct(self, n):
