@@ -200,9 +200,10 @@ class Deposition:
 
     Discs are released one by one at drop_point (x0, h0) at rest with a uniform random
     horizontal offset in [-jitter, jitter]. release = "interval": every `interval` seconds;
-    "settled": as soon as the mean kinetic energy per disc is below `settle_energy` (J), but
-    never later than `max_wait` s after the previous release. After the last release the run
-    goes on until the pile has settled, at most `final_settle_max` seconds.
+    "settled": as soon as every disc is at rest (each has a contact, disc or floor, and a
+    kinetic energy below `settle_energy` J; tested every `settle_check` s), but never later
+    than `max_wait` s after the previous release. After the last release the run goes on until
+    the pile has settled by the same test, at most `final_settle_max` seconds.
     Each disc has `mass` (kg), or, if `density` (kg/m^2) is set, m = density pi R^2.
     """
 

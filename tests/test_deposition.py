@@ -2,6 +2,7 @@
 pile with no disc lost."""
 
 import json
+import math
 import os
 
 import numpy as np
@@ -68,20 +69,69 @@ def test_a_run_is_reproducible(small_run, tmp_path):
     assert np.array_equal(a.position, b.position)
 
 
-def test_release_when_settled(tmp_path):
-    cfg = config(deposition={"n_discs": 5, "drop_point": [0.0, 0.5], "release": "settled"},
+def at_rest(snap, settle_energy):
+    """MODEL.md section 7 on a snapshot: (every disc has a contact, every disc's kinetic
+    energy is below settle_energy)."""
+    c = snap.contacts
+    touching = np.zeros(snap.n_discs, bool)
+    touching[c.i] = True
+    touching[c.j[c.j >= 0]] = True
+    ke = 0.5 * snap.mass * np.sum(snap.velocity**2, axis=1)
+    return bool(touching.all()), bool((ke < settle_energy).all())
+
+
+@pytest.mark.parametrize("n", [60, pytest.param(300, marks=pytest.mark.slow)])
+def test_release_when_settled_waits_until_every_disc_is_at_rest(make_sim, tmp_path, n):
+    """n small discs from a drop point 0.2 m high, release = "settled": at every release the
+    discs already there all touch something and each has less than settle_energy. The mean
+    over the discs (the old test) released the next disc while the previous one was still in
+    the air. settle_energy is 1e-5 J here (v < 2 cm/s for 0.05 kg) to keep the test short;
+    a disc in flight fails the contact test whatever its energy. 300 discs take ~50 s."""
+    h0 = 0.2
+    cfg = config(deposition={"n_discs": n, "drop_point": [0.0, h0], "jitter": 0.05,
+                             "release": "settled", "settle_energy": 1e-5, "max_wait": 5.0,
+                             "diameters": {"min": 0.006, "max": 0.01}},
+                 output={"snapshot_every": 1.0})
+    sim = make_sim(cfg, capacity=n)
+    seen = []
+    add_disc = sim.add_disc
+
+    def add_and_record(*args, **kwargs):
+        if sim.n_discs:
+            seen.append((sim.time, *at_rest(sim.snapshot(), cfg.deposition.settle_energy)))
+        return add_disc(*args, **kwargs)
+
+    sim.add_disc = add_and_record
+    try:
+        run = tp.deposit(cfg, out=tmp_path / "settled", progress=False, simulation=sim)
+    finally:
+        del sim.add_disc
+    assert run.summary["n_discs"] == n and run.summary["stopped_early"] is None
+    assert len(seen) == n - 1
+    times = np.array([t for t, *_ in seen])
+    assert np.diff(times).max() < cfg.deposition.max_wait  # no release by the time limit
+    in_flight = [t for t, touching, _ in seen if not touching]
+    moving = [t for t, _, slow in seen if not slow]
+    assert not in_flight, f"{len(in_flight)} releases with a disc in flight, first at t = {in_flight[0]}"
+    assert not moving, f"{len(moving)} releases with a moving disc, first at t = {moving[0]}"
+    # a disc needs at least its fall from h0 to the top of the final pile before the next goes
+    top = (run.final.position[:, 1] + run.final.radius).max()
+    assert top < h0 - 0.05
+    assert np.diff(times).min() > math.sqrt(2 * (h0 - top) / 9.81)
+    assert run.summary["settled"] and all(at_rest(run.final, cfg.deposition.settle_energy))
+
+
+def test_a_run_does_not_end_with_its_last_disc_in_the_air(tmp_path):
+    """Interval release, so long that the pile is quiet before the last release: the run ends
+    only when the last disc has landed and come to rest (MODEL.md section 7)."""
+    cfg = config(deposition={"n_discs": 4, "drop_point": [0.0, 0.5], "interval": 1.0},
                  output={"snapshot_every": 0.05})
-    run = tp.deposit(cfg, out=tmp_path / "settled", progress=False)
-    frames = list(run.snapshots)
-    assert frames[-1].n_discs == 5 and run.summary["settled"]
-    releases = 0
-    for before, after in zip(frames, frames[1:]):
-        if after.n_discs > before.n_discs:  # the discs already there were quiet at the release
-            releases += 1
-            old = after.n_discs - 1
-            ke = 0.5 * np.sum(after.mass[:old] * np.sum(after.velocity[:old] ** 2, axis=1))
-            assert ke / old < cfg.deposition.settle_energy * 10
-    assert releases == 4
+    run = tp.deposit(cfg, out=tmp_path / "long", progress=False)
+    last_release = 3 * cfg.deposition.interval
+    fall = math.sqrt(2 * (0.5 - 0.05) / 9.81)  # to the top of a 4-disc pile at most 0.05 m high
+    assert run.summary["settled"]
+    assert run.final.time > last_release + fall
+    assert at_rest(run.final, cfg.deposition.settle_energy) == (True, True)
 
 
 def test_an_interrupted_run_never_looks_complete(tmp_path):

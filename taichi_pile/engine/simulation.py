@@ -451,6 +451,32 @@ class Simulation:
                 e += 0.5 * self.discs.inertia[i] * w * w
         return e
 
+    @ti.kernel
+    def all_at_rest(self, energy_limit: ti.f64) -> ti.i32:
+        """1 if every disc is at rest (MODEL.md section 7): each has at least one contact (the
+        floor or a disc, from the records of the last force evaluation) and a kinetic energy
+        below energy_limit (J); else 0. A record is owned by the disc with the smaller index,
+        so a disc that owns none (one lying on older discs) is looked for among the older
+        discs' records; only the discs slow enough to count need that search."""
+        dt = self._dt[None]
+        p = self.table.parity[None]
+        moving = 0
+        for i in range(self.discs.n[None]):
+            v = self.discs.velocity(i, dt)
+            e = 0.5 * self.discs.mass[i] * v.dot(v)
+            if ti.static(self.rotation):
+                w = self.discs.omega(i, dt)
+                e += 0.5 * self.discs.inertia[i] * w * w
+            touching = self.table.count[p, i] > 0
+            if e < energy_limit and not touching:
+                for k in range(i):
+                    for q in range(self.table.count[p, k]):
+                        if self.table.partner[p, k, q] == i:
+                            touching = True
+            if e >= energy_limit or not touching:
+                moving += 1
+        return 1 if moving == 0 else 0
+
 
 
 def kernel_mode_for(cfg: Config, capacity: int, arch: str) -> str:

@@ -24,7 +24,7 @@ from ..progress import ProgressBar
 
 # The time a disc takes to fall from the drop point and come to rest, for the ETA only.
 _FALL_TIME_GUESS = 1.0
-# While the drop point is occupied, try again after this many steps.
+# While the drop point is occupied (release = "interval"), try again after this many steps.
 _BLOCKED_RETRY = 20
 
 
@@ -136,20 +136,18 @@ class _Deposition:
         return self.released < self.dep.n_discs and self.stopped_early is None
 
     def _release_due(self, step: int) -> bool:
-        if self.blocked_since is not None:
-            return True
         if self.by_time:
-            return step >= self.released * self.interval
+            return self.blocked_since is not None or step >= self.released * self.interval
+        # release = "settled": a blocked drop point is retried on the same test, never sooner
         return self.released == 0 or (
             self.checks.fires(step) and (step - self.last_release >= self.max_wait or self._is_settled()))
 
     def _next_event(self, step: int, all_out: bool) -> int:
         """The next step at which something happens: a snapshot, a check, a release."""
         targets = [self.snapshots.next_after(step), self.checks.next_after(step)]
-        if not all_out and self.blocked_since is not None:
-            targets.append(step + _BLOCKED_RETRY)
-        elif not all_out and self.by_time:
-            targets.append(self.released * self.interval)
+        if not all_out and self.by_time:
+            retry = self.blocked_since is not None
+            targets.append(step + _BLOCKED_RETRY if retry else self.released * self.interval)
         return min(t for t in targets if t > step)
 
     # ---- events ----------------------------------------------------------------------------
@@ -175,8 +173,10 @@ class _Deposition:
         self.last_release = sim.step_count
 
     def _is_settled(self) -> bool:
+        """MODEL.md section 7: every disc at rest, none in flight (each has a contact) and the
+        kinetic energy of each below deposition.settle_energy; not a mean over the discs."""
         sim = self.sim
-        return sim.n_discs > 0 and sim.kinetic_energy() / sim.n_discs < self.dep.settle_energy
+        return sim.n_discs > 0 and bool(sim.all_at_rest(self.dep.settle_energy))
 
     # ---- reporting -------------------------------------------------------------------------
     def _status(self) -> str:
