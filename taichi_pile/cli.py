@@ -7,6 +7,7 @@ cannot be written) ends in one line on stderr naming the key or file, and exit s
 from __future__ import annotations
 
 import argparse
+import math
 import shutil
 import sys
 import tomllib
@@ -24,13 +25,30 @@ def _parse_value(text: str):
         return text
 
 
+def _finite(value) -> bool:
+    """No NaN or infinity anywhere in a parsed value (TOML has nan and inf)."""
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, (list, tuple)):
+        return all(map(_finite, value))
+    if isinstance(value, dict):
+        return all(map(_finite, value.values()))
+    return True
+
+
 def _parse_sets(groups: list[list[str]] | None) -> dict:
+    from .config import ConfigError
+
     out = {}
     for pair in (p for group in groups or [] for p in group):
         key, sep, value = pair.partition("=")
+        key = key.strip()
         if not sep or not key:
-            raise SystemExit(_error(f"--set {pair!r}: expected KEY=VALUE, e.g. material.mu_s=0.8"))
-        out[key.strip()] = _parse_value(value.strip())
+            raise ConfigError(f"--set {pair!r}: expected KEY=VALUE, e.g. material.mu_s=0.8")
+        parsed = _parse_value(value.strip())
+        if not _finite(parsed):
+            raise ConfigError(f"{key}: must be finite; --set {pair!r} gives {parsed!r}")
+        out[key] = parsed
     return out
 
 
@@ -198,10 +216,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run a command; the project's own errors (bad input, a run that cannot go on) end in one
+    line and exit status 2, anything else is a bug and shows its traceback."""
     from .config import ConfigError, StabilityWarning
     from .engine.errors import SimulationError
-    from .io.snapshot import RunError
     from .experiments.sweep import SweepError
+    from .io.snapshot import RunError
+    from .viz.figures import PlotError
+    from .viz.render import RenderError  # MovieError is a RenderError
 
     args = build_parser().parse_args(argv)
     plain_format = warnings.formatwarning
@@ -211,9 +233,7 @@ def main(argv: list[str] | None = None) -> int:
             # a warning starts a line of its own, also in the middle of a progress bar
             warnings.formatwarning = lambda msg, cat, *a, **k: f"\ntaichi-pile: warning: {msg}\n"
             return args.func(args)
-    except (ConfigError, RunError, SimulationError, SweepError) as exc:
-        return _error(str(exc))
-    except (ValueError, OSError) as exc:
+    except (ConfigError, RunError, SimulationError, SweepError, RenderError, PlotError) as exc:
         return _error(str(exc))
     except KeyboardInterrupt:
         print("\ntaichi-pile: interrupted; the run directory is marked incomplete", file=sys.stderr)

@@ -42,22 +42,46 @@ def _fail(key: str, message: str) -> None:
     raise ConfigError(f"{key}: {message}")
 
 
+# The largest world a configuration may ask for: the engine's fields take about
+# bytes_per_disc(numerics) bytes a disc (section Numerics), and a run may use at most
+# MAX_MEMORY of them; with the default capacities that is about 17 million discs.
+MAX_MEMORY = 32 * 2**30
+# The smallest time step, and the farthest a disc may start from the origin (m): f64 keeps a
+# resolution of 1e-13 m there, well below a disc's step at rest.
+MIN_DT = 1e-9
+MAX_DISTANCE = 1e3
+
+
+def _is_number(value: Any) -> bool:
+    """A finite real number (int or float; not a bool, NaN or infinity)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_bool(key: str, value: Any) -> None:
+    if not isinstance(value, bool):
+        _fail(key, f"must be true or false, got {value!r}")
+
+
+def _integer(key: str, value: Any, minimum: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        _fail(key, f"must be an integer >= {minimum}, got {value!r}")
+
+
 def _positive(key: str, value: Any) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not value > 0:
-        _fail(key, f"must be a positive number, got {value!r}")
+    if not _is_number(value) or not value > 0:
+        _fail(key, f"must be a finite positive number, got {value!r}")
 
 
 def _non_negative(key: str, value: Any) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not value >= 0:
-        _fail(key, f"must be a number >= 0, got {value!r}")
+    if not _is_number(value) or not value >= 0:
+        _fail(key, f"must be a finite number >= 0, got {value!r}")
 
 
 def _vector2(key: str, value: Any) -> tuple[float, float]:
-    try:
-        x, y = value
-        return (float(x), float(y))
-    except (TypeError, ValueError):
-        _fail(key, f"must be a pair of numbers (x, y), got {value!r}")
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(_is_number(v) for v in value)):
+        _fail(key, f"must be a pair of finite numbers (x, y), got {value!r}")
+    return (float(value[0]), float(value[1]))
 
 
 def _one_of(key: str, value: Any, allowed: tuple) -> None:
@@ -94,17 +118,17 @@ class Material:
         _positive(f"{prefix}.k_n", self.k_n)
         _positive(f"{prefix}.k_t", self.k_t)
         e = self.restitution
-        if not isinstance(e, (int, float)) or isinstance(e, bool) or not 0 < e <= 1:
+        if not _is_number(e) or not 0 < e <= 1:
             _fail(f"{prefix}.restitution", f"must lie in (0, 1], got {e!r}")
         _non_negative(f"{prefix}.mu_s", self.mu_s)
         _non_negative(f"{prefix}.mu_d", self.mu_d)
         if self.mu_d > self.mu_s:
             _fail(f"{prefix}.mu_d", f"must not exceed mu_s ({self.mu_s}), got {self.mu_d}")
         _positive(f"{prefix}.eps", self.eps)
-        if self.gamma_t != "paper":
-            _non_negative(f"{prefix}.gamma_t", self.gamma_t)
-        if not isinstance(self.clip_normal, bool):
-            _fail(f"{prefix}.clip_normal", f"must be true or false, got {self.clip_normal!r}")
+        if not (isinstance(self.gamma_t, str) and self.gamma_t == "paper"):
+            if not _is_number(self.gamma_t) or self.gamma_t < 0:
+                _fail(f"{prefix}.gamma_t", f"must be \"paper\" or a finite number >= 0, got {self.gamma_t!r}")
+        _is_bool(f"{prefix}.clip_normal", self.clip_normal)
         if self.clip_normal and e < CLIPPED_MIN_RESTITUTION:
             _fail(
                 f"{prefix}.restitution",
@@ -157,6 +181,8 @@ class Diameters:
 
     def validate(self, n_discs: int, prefix: str = "deposition.diameters") -> None:
         _one_of(f"{prefix}.distribution", self.distribution, ("uniform", "mono", "list", "choice"))
+        if not isinstance(self.values, tuple):
+            _fail(f"{prefix}.values", f"must be a list of diameters, got {self.values!r}")
         if self.distribution == "uniform":
             _positive(f"{prefix}.min", self.min)
             _positive(f"{prefix}.max", self.max)
@@ -221,10 +247,14 @@ class Deposition:
     final_settle_max: float = 10.0
 
     def validate(self, prefix: str = "deposition") -> None:
-        if not isinstance(self.n_discs, int) or isinstance(self.n_discs, bool) or self.n_discs < 1:
-            _fail(f"{prefix}.n_discs", f"must be an integer >= 1, got {self.n_discs!r}")
-        _vector2(f"{prefix}.drop_point", self.drop_point)
+        _integer(f"{prefix}.n_discs", self.n_discs, 1)
+        object.__setattr__(self, "drop_point", _vector2(f"{prefix}.drop_point", self.drop_point))
+        if max(map(abs, self.drop_point)) > MAX_DISTANCE:
+            _fail(f"{prefix}.drop_point", f"each coordinate must lie within {MAX_DISTANCE:g} m of the "
+                  f"origin, got {self.drop_point}")
         _non_negative(f"{prefix}.jitter", self.jitter)
+        if self.jitter > MAX_DISTANCE:
+            _fail(f"{prefix}.jitter", f"must be at most {MAX_DISTANCE:g} m, got {self.jitter!r}")
         self.diameters.validate(self.n_discs)
         if self.density is None:
             _positive(f"{prefix}.mass", self.mass)
@@ -259,8 +289,11 @@ class Output:
 
     def validate(self, prefix: str = "output") -> None:
         _positive(f"{prefix}.snapshot_every", self.snapshot_every)
-        if not isinstance(self.fps, int) or isinstance(self.fps, bool) or self.fps < 1:
-            _fail(f"{prefix}.fps", f"must be an integer >= 1, got {self.fps!r}")
+        _is_bool(f"{prefix}.movie", self.movie)
+        _is_bool(f"{prefix}.force_network", self.force_network)
+        if not isinstance(self.movie_dir, str) or not self.movie_dir.strip():
+            _fail(f"{prefix}.movie_dir", f"must be a directory name (a non-empty string), got {self.movie_dir!r}")
+        _integer(f"{prefix}.fps", self.fps, 1)
         _one_of(f"{prefix}.colour_by", self.colour_by, COLOUR_MODES)
 
 
@@ -287,10 +320,18 @@ class Numerics:
     def validate(self, prefix: str = "numerics") -> None:
         _positive(f"{prefix}.skin", self.skin)
         for name in ("max_neighbours", "max_contacts", "parallel_above"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                _fail(f"{prefix}.{name}", f"must be an integer >= 1, got {v!r}")
+            _integer(f"{prefix}.{name}", getattr(self, name), 1)
+        for name in ("max_neighbours", "max_contacts"):
+            if getattr(self, name) > 1024:
+                _fail(f"{prefix}.{name}", f"must be at most 1024 (a disc touches at most 6 "
+                      f"equal discs), got {getattr(self, name)}")
         _one_of(f"{prefix}.kernel_mode", self.kernel_mode, ("auto", "serial", "parallel"))
+
+    def bytes_per_disc(self) -> int:
+        """The engine's memory per disc of capacity (an upper estimate): the contact table
+        (2 buffers x max_contacts slots of 45 bytes), the neighbour list (4 bytes an entry),
+        the grid's cells (8 per disc, 8 bytes each) and the disc state (about 400 bytes)."""
+        return 2 * self.max_contacts * 45 + 4 * self.max_neighbours + 64 + 400
 
 
 # --------------------------------------------------------------------------------------------
@@ -317,20 +358,45 @@ class Config:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gravity", _vector2("gravity", self.gravity))
+        for name, section in (("material", Material), ("floor", FloorMaterial), ("deposition", Deposition),
+                              ("output", Output), ("numerics", Numerics)):
+            if not isinstance(getattr(self, name), section):
+                _fail(name, f"must be a table of keys, got {getattr(self, name)!r}")
         self.material.validate("material")
         self.floor_material.validate("floor")
         _positive("dt", self.dt)
-        if not isinstance(self.rotation, bool):
-            _fail("rotation", f"must be true or false, got {self.rotation!r}")
+        if self.dt < MIN_DT:
+            _fail("dt", f"must be at least {MIN_DT:g} s (a 600-disc run would take 1e10 steps), got {self.dt!r}")
+        _is_bool("rotation", self.rotation)
         _one_of("integrator", self.integrator, INTEGRATORS)
         _one_of("gear_corrector", self.gear_corrector, GEAR_CORRECTORS)
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
-            _fail("seed", f"must be an integer, got {self.seed!r}")
+        _integer("seed", self.seed, 0)
         _one_of("arch", self.arch, ("cpu", "cuda", "gpu", "vulkan", "metal"))
         self.deposition.validate()
         self.output.validate()
         self.numerics.validate()
+        self._check_periods()
+        self._check_memory()
         check_time_step(self)
+
+    def _check_periods(self) -> None:
+        """Every period of the run is at least one time step."""
+        dep = self.deposition
+        for key, value in (("output.snapshot_every", self.output.snapshot_every),
+                           ("deposition.interval", dep.interval),
+                           ("deposition.settle_check", dep.settle_check),
+                           ("deposition.max_wait", dep.max_wait)):
+            if value < self.dt:
+                _fail(key, f"must be at least one time step (dt = {self.dt:g} s), got {value!r}")
+
+    def _check_memory(self) -> None:
+        per_disc = self.numerics.bytes_per_disc()
+        need = self.deposition.n_discs * per_disc
+        if need > MAX_MEMORY:
+            _fail("deposition.n_discs",
+                  f"{self.deposition.n_discs} discs would need about {need / 2**30:.0f} GiB "
+                  f"({per_disc} bytes a disc with these numerics.max_contacts and max_neighbours); "
+                  f"at most {MAX_MEMORY // per_disc} discs fit the {MAX_MEMORY // 2**30} GiB allowed")
 
     # ---- derived values ----------------------------------------------------------------
     @property

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..config import Config
 from ..io.rundir import Run, RunWriter
+from ..io.snapshot import RunError
 from ..progress import ProgressBar
 
 # The time a disc takes to fall from the drop point and come to rest, for the ETA only.
@@ -70,8 +71,8 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     cfg = cfg if cfg is not None else Config()
     sim = simulation if simulation is not None else Simulation(cfg)
     if sim.n_discs or sim.capacity < cfg.deposition.n_discs or sim.cfg != cfg:
-        raise ValueError("simulation: must be empty, hold n_discs discs and run this cfg "
-                         "(pass simulation.reset(cfg))")
+        raise RunError("simulation: must be empty, hold n_discs discs and run this cfg "
+                       "(pass simulation.reset(cfg))")
     writer = RunWriter(out, manifest=_manifest(cfg, sim))
     _Deposition(cfg, sim, writer, progress).run()
     return Run(out)
