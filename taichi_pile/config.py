@@ -526,7 +526,7 @@ def _from_dict(cls, data: Any, prefix: str):
     if dataclasses.is_dataclass(data):
         data = _to_dict(data)
     if not isinstance(data, dict):
-        _fail(prefix or "config", f"must be a table of keys, got {data!r}")
+        _fail(prefix.rstrip(".") or "config", f"must be a table of keys, got {data!r}")
     known = {f.name: f for f in fields(cls)}
     for key in data:
         if key not in known:
