@@ -20,6 +20,7 @@ def test_defaults_are_the_papers_run():
     assert c.dt == 1e-5 and c.rotation is False and c.gravity == (0.0, -9.81)
     assert c.floor_material == c.material  # the medium has the discs' properties
     assert tangential_damping(m, 0.05) == pytest.approx(141.42, abs=0.01)
+    assert tangential_damping(m, 0.03) == pytest.approx(109.54, abs=0.01)  # 2 sqrt(0.03 * 1e5)
 
 
 def test_toml_round_trip(tmp_path):
@@ -85,10 +86,14 @@ def test_worst_case_of_the_size_distribution_warns():
     assert rep.worst_contacts == 13 and rep.c_worst > 0.30 > rep.c_single
 
 
-@pytest.mark.parametrize("e, clipped_rebound_of_classical", [(0.5, 0.5503), (0.9, 0.9020), (0.3, 0.3971)])
-def test_restitution_to_damping_ratio(e, clipped_rebound_of_classical):
+# the classical damping ratio of e, worked by hand: -ln e / sqrt(pi^2 + ln^2 e), e.g. for
+# e = 0.5: 0.693147 / sqrt(9.869604 + 0.480453) = 0.215453; and MODEL.md section 3's rebound
+# of that ratio when the normal force is clipped
+@pytest.mark.parametrize("e, zeta, clipped_rebound_of_classical",
+                         [(0.5, 0.215453, 0.5503), (0.9, 0.033519, 0.9020), (0.3, 0.357857, 0.3971)])
+def test_restitution_to_damping_ratio(e, zeta, clipped_rebound_of_classical):
     classical = damping_ratio(e, clipped=False)
-    assert classical == pytest.approx(-math.log(e) / math.sqrt(math.pi**2 + math.log(e) ** 2))
+    assert classical == pytest.approx(zeta, abs=2e-6)
     assert rebound_unclipped(classical) == pytest.approx(e, abs=1e-12)
     assert rebound_clipped(classical) == pytest.approx(clipped_rebound_of_classical, abs=1e-4)
     assert rebound_clipped(damping_ratio(e, clipped=True)) == pytest.approx(e, abs=1e-10)

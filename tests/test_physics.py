@@ -18,6 +18,27 @@ R = 0.0125
 ZERO_G = (0.0, 0.0)
 
 
+# The 100 bounces take 5.6 million steps; the parallel mode launches one kernel a step
+# (~100 us on the CPU), so that case alone would take ten minutes there: it runs serial only.
+SERIAL_ONLY = {"test_energy_is_conserved_over_100_bounces"}
+
+
+def pytest_generate_tests(metafunc):
+    if "kernel_mode" in metafunc.fixturenames:
+        serial_only = metafunc.function.__name__ in SERIAL_ONLY
+        metafunc.parametrize("kernel_mode", ["serial"] if serial_only else ["serial", "parallel"])
+
+
+@pytest.fixture
+def make_sim(make_sim, kernel_mode):
+    """Every case on both kernel modes (numerics.kernel_mode), rotation included."""
+
+    def make(cfg, capacity=8):
+        return make_sim(cfg.replace(numerics={"kernel_mode": kernel_mode}), capacity)
+
+    return make
+
+
 def elastic(**material):
     return dict(restitution=1.0, **material)
 
@@ -90,6 +111,21 @@ def test_measured_restitution_equals_the_requested_one(make_sim, e, clip):
     assert (v[1, 0] - v[0, 0]) / 1.0 == pytest.approx(e, abs=0.01)
 
 
+def test_the_floor_has_its_own_material(make_sim):
+    """floor.restitution = 0.9 with the discs' 0.5: a disc bounces off the floor at 0.9 and
+    two discs rebound from each other at 0.5 (MODEL.md section 1: the medium's own material)."""
+    cfg = config(material=dict(restitution=0.5), floor=dict(restitution=0.9), gravity=ZERO_G)
+    sim = make_sim(cfg)
+    sim.add_disc((0.0, R + 1e-4), R, velocity=(0.0, -1.0))
+    *_, v = impact(sim)
+    assert v[0, 1] == pytest.approx(0.9, abs=0.01)
+    sim = make_sim(cfg)
+    sim.add_disc((-R - 1e-4, 1.0), R, velocity=(0.5, 0.0))
+    sim.add_disc((R + 1e-4, 1.0), R, velocity=(-0.5, 0.0))
+    *_, v = impact(sim)
+    assert v[1, 0] - v[0, 0] == pytest.approx(0.5, abs=0.01)
+
+
 @pytest.mark.parametrize("e", [0.3, 0.5, 1.0])
 def test_two_disc_collision_conserves_momentum(make_sim, e):
     """Unequal masses, an oblique hit with friction: the total momentum stays the same."""
@@ -103,12 +139,13 @@ def test_two_disc_collision_conserves_momentum(make_sim, e):
     assert np.abs(p1 - p0).max() <= 1e-13 * np.abs(s.mass[:, None] * s.velocity).sum()
 
 
-def test_energy_is_conserved_over_100_bounces(make_sim):
+@pytest.mark.parametrize("dt, bound", [(5e-6, 1e-4), (1e-5, 3e-4)])
+def test_energy_is_conserved_over_100_bounces(make_sim, dt, bound):
     """Elastic, frictionless bounces from 0.1 m. Each contact's entry and exit fall between
     steps at a random phase, which costs about +-1e-5 of the energy per bounce at dt = 1e-5
-    (a random walk that reaches ~1e-4 after 100 bounces) and +-2e-6 at dt = 5e-6: this case
-    is run at dt = 5e-6 so that the 1e-4 bound tests the scheme, not the luck of the phases."""
-    dt = 5e-6
+    (a random walk, measured 1.4e-4 after 100 bounces) and +-2e-6 at dt = 5e-6. At dt = 5e-6
+    MODEL.md's 1e-4 bound tests the scheme, not the luck of the phases; at the paper's
+    dt = 1e-5 the bound that truly holds is 3e-4 (about twice the measured drift)."""
     sim = make_sim(config(material=dict(restitution=1.0, mu_s=0.0, mu_d=0.0), dt=dt))
     h = 0.1
     sim.add_disc((0.0, h), R)
@@ -125,7 +162,7 @@ def test_energy_is_conserved_over_100_bounces(make_sim):
     assert sim.time == pytest.approx(100 * period, rel=0.01)
     while sim.contact_count():
         sim.advance(100)
-    assert abs(energy(sim.snapshot()) - e0) / e0 < 1e-4
+    assert abs(energy(sim.snapshot()) - e0) / e0 < bound
 
 
 def resting_on_floor(sim, velocity=(0.0, 0.0), omega=0.0, radius=R):
@@ -211,8 +248,10 @@ def test_incline_at_30_degrees_slides_with_the_dynamic_acceleration(make_sim):
 
 
 def test_static_spring_force_carries_the_full_cap(make_sim):
-    """The cap compares the TOTAL static force with mu_s F_n: a disc held at 26.3 deg has
-    k_t delta_t = m g sin(theta) within the dashpot's small share."""
+    """A disc held at 26.3 deg (tan = 0.494, just under mu_s = 0.5): its contact is static,
+    the force is the static law -(k_t delta_t + gamma_t v_t) of the recorded delta_t, the
+    spring carries the load (k_t |delta_t| = m g sin(theta), 98.8 % of mu_s F_n) and the
+    total stays within the cap mu_s F_n."""
     sim = make_sim(config(material=dict(mu_s=0.5, mu_d=0.3)))
     resting_on_floor(sim)
     s = tilt(sim, 26.3)
@@ -221,3 +260,9 @@ def test_static_spring_force_carries_the_full_cap(make_sim):
     # tangential force on the disc along t = (-1, 0) balances gravity's pull along +x
     assert -c.tangential_force[0] == pytest.approx(-M * G * math.sin(th), rel=1e-3)
     assert c.normal_force[0] == pytest.approx(M * G * math.cos(th), rel=1e-3)
+    assert c.static[0]
+    v_t = -s.velocity[0, 0]  # t = (-n_y, n_x) = (-1, 0) for the floor
+    gamma_t = 2 * math.sqrt(M * K)  # the paper's 141.42 N s/m
+    assert c.tangential_force[0] == pytest.approx(-(K * c.delta_t[0] + gamma_t * v_t), rel=1e-6, abs=1e-9)
+    assert K * abs(c.delta_t[0]) == pytest.approx(M * G * math.sin(th), rel=1e-3)
+    assert abs(c.tangential_force[0]) <= 0.5 * c.normal_force[0]
