@@ -136,14 +136,16 @@ def test_a_run_does_not_end_with_its_last_disc_in_the_air(tmp_path):
 
 def test_an_interrupted_run_never_looks_complete(tmp_path):
     empty = tp.Snapshot(0.0, *(np.zeros((0, 2)),) * 2, *(np.zeros(0),) * 5, force=np.zeros((0, 2)))
-    writer = RunWriter(tmp_path / "cut", manifest={"config": tp.Config().to_dict()})
+    writer = RunWriter(tmp_path / "cut", manifest={"config": tp.Config().to_dict()}, manifest_every=3600.0)
     for _ in range(3):
         writer.add_frame(empty)
     with pytest.raises(tp.RunError, match="incomplete"):
         tp.load_run(tmp_path / "cut")
-    # the manifest is rewritten every few seconds: it lists a prefix of the frames written
+    # the manifest is rewritten at most every manifest_every seconds: it lists a prefix of the
+    # frames written, here none of the three on disk yet
+    assert len(list((tmp_path / "cut" / "frames").glob("*.npz"))) == 3
     listed = tp.load_run(tmp_path / "cut", allow_incomplete=True).snapshots
-    assert len(listed) in (0, 1, 2, 3) and all(f.n_discs == 0 for f in listed)
+    assert len(listed) == 0
     writer.manifest_every = 0.0
     writer.add_frame(empty)
     assert len(tp.load_run(tmp_path / "cut", allow_incomplete=True).snapshots) == 4
