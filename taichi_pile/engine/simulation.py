@@ -75,6 +75,7 @@ class Simulation:
         self._coef = ti.field(ti.f64, shape=5)
         self._max_c = ti.field(ti.f64, shape=())
         self._max_c_disc = ti.field(ti.i32, shape=())
+        self._touching = ti.field(ti.i32, shape=self.capacity)  # scratch of all_at_rest
         self.placement = DiscPlacement(self.capacity, self.discs, self.grid, self.table, self.forces,
                                        self, cfg.rotation)
         self._set_parameters(cfg)
@@ -405,6 +406,38 @@ class Simulation:
                 w = self.discs.omega(i, dt)
                 e += 0.5 * self.discs.inertia[i] * w * w
         return e
+
+    # ---- at rest? (the deposition's settle test) ----------------------------------------------
+    def all_at_rest(self, energy_limit: float) -> bool:
+        """True if every disc is at rest (MODEL.md section 7): each has at least one contact
+        (the floor or a disc, from the records of the last force evaluation) and a kinetic
+        energy below energy_limit (J). A record is kept by the disc with the smaller index,
+        so every record marks both of its discs as touching: O(N + contacts)."""
+        return self.n_discs > 0 and bool(self._kernel_all_at_rest(float(energy_limit)))
+
+    @ti.kernel
+    def _kernel_all_at_rest(self, energy_limit: ti.f64) -> ti.i32:
+        dt = self._dt[None]
+        p = self.table.parity[None]
+        n = self.discs.n[None]
+        for i in range(n):
+            self._touching[i] = 0
+        for k in range(n):
+            for q in range(self.table.count[p, k]):
+                self._touching[k] = 1
+                j = self.table.partner[p, k, q]
+                if j >= 0:
+                    self._touching[j] = 1
+        moving = 0
+        for i in range(n):
+            v = self.discs.velocity(i, dt)
+            e = 0.5 * self.discs.mass[i] * v.dot(v)
+            if ti.static(self.rotation):
+                w = self.discs.omega(i, dt)
+                e += 0.5 * self.discs.inertia[i] * w * w
+            if e >= energy_limit or self._touching[i] == 0:
+                moving += 1
+        return 1 if moving == 0 else 0
 
     # ---- checkpoints (engine/checkpoint.py) --------------------------------------------------
     def save(self, path):
