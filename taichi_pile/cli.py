@@ -107,12 +107,15 @@ def _report(tp, run, cfg, args) -> int:
 def cmd_movie(args) -> int:
     import taichi_pile as tp
 
-    run = tp.load_run(args.run_dir)
-    cfg = run.config
-    out = Path(args.out) if args.out else Path(cfg.output.movie_dir) / f"{run.path.name}.mp4"
-    path = tp.write_movie(run, out, fps=args.fps or cfg.output.fps,
+    runs = [tp.load_run(d) for d in args.run_dir]
+    cfg = runs[0].config
+    name = "_vs_".join(r.path.name for r in runs)
+    out = Path(args.out) if args.out else Path(cfg.output.movie_dir) / f"{name}.mp4"
+    path = tp.write_movie(runs if len(runs) > 1 else runs[0], out, fps=args.fps or cfg.output.fps,
                           colour_by=args.colour_by or cfg.output.colour_by,
-                          force_network=args.force_network, width=args.width, progress=True)
+                          force_network=args.force_network, width=args.width, progress=True,
+                          camera=args.camera, follow=args.follow, events=args.events,
+                          t_from=args.t_from, t_to=args.t_to, speed=args.speed)
     print(path)
     return 0
 
@@ -121,10 +124,20 @@ def cmd_still(args) -> int:
     import taichi_pile as tp
     from .viz.movie import write_still
 
-    run = tp.load_run(args.run_dir)
-    path = write_still(run, args.out, time=args.time, width=args.width,
-                       colour_by=args.colour_by or run.config.output.colour_by,
-                       force_network=args.force_network, frame=args.frame)
+    runs = [tp.load_run(d) for d in args.run_dir]
+    path = write_still(runs if len(runs) > 1 else runs[0], args.out, time=args.time, width=args.width,
+                       colour_by=args.colour_by or runs[0].config.output.colour_by,
+                       force_network=args.force_network, frame=args.frame, camera=args.camera,
+                       events=args.events)
+    print(path)
+    return 0
+
+
+def cmd_report(args) -> int:
+    import taichi_pile as tp
+    from .viz.report import write_report
+
+    path = write_report(tp.load_run(args.run_dir), width=args.width, progress=True)
     print(path)
     return 0
 
@@ -171,6 +184,15 @@ def cmd_bench(args) -> int:
 # ---- parser ----------------------------------------------------------------------------------
 
 
+def _view_arguments(p) -> None:
+    p.add_argument("--camera", default="pile", metavar="pile|all|X0,Y0,X1,Y1",
+                   help="pile (default): the final pile fills the frame, an inset shows the drop column; "
+                        "all: the pile and the drop point; or a box in metres")
+    p.add_argument("--events", action="store_true",
+                   help="light up the analysed events (analysis.json, written when missing), with "
+                        "captions and a timeline")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     from .config import COLOUR_MODES
@@ -190,25 +212,40 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", metavar="RUN_DIR", help="go on with an interrupted run from its latest checkpoint")
     r.set_defaults(func=cmd_run)
 
-    m = sub.add_parser("movie", help="render a run directory into a movie (.mp4 or .gif)")
-    m.add_argument("run_dir")
+    m = sub.add_parser("movie", help="render one run, or several side by side, into a movie (.mp4 or .gif)")
+    m.add_argument("run_dir", nargs="+", help="run directories; two or more are shown side by side "
+                   "on one time axis and at one scale (a shorter run holds its last frame)")
     m.add_argument("--colour-by", choices=COLOUR_MODES)
     m.add_argument("--force-network", action="store_true")
     m.add_argument("--fps", type=int)
     m.add_argument("--width", type=int, default=1280)
     m.add_argument("--out", help="movie file (default: movies/<run name>.mp4)")
+    _view_arguments(m)
+    m.add_argument("--follow", action="store_true",
+                   help="the frame starts small and grows with the pile, smoothly (with --camera pile)")
+    m.add_argument("--from", dest="t_from", type=float, metavar="T0", help="first simulated time shown (s)")
+    m.add_argument("--to", dest="t_to", type=float, metavar="T1", help="last simulated time shown (s)")
+    m.add_argument("--speed", type=float, help="simulated seconds per second of movie, e.g. 0.1 for slow "
+                   "motion; only stored frames are shown (each is held), none are invented between "
+                   "snapshots: set output.snapshot_every finer for such a run")
     m.set_defaults(func=cmd_movie)
 
-    s = sub.add_parser("still", help="one frame of a run as a PNG")
-    s.add_argument("run_dir")
+    s = sub.add_parser("still", help="one frame of a run, or of several side by side, as a PNG")
+    s.add_argument("run_dir", nargs="+", help="run directories; two or more are shown side by side")
     s.add_argument("--time", type=float, help="simulated time of the frame (default: the final state)")
     s.add_argument("--out", required=True, help="PNG file")
     s.add_argument("--colour-by", choices=COLOUR_MODES)
     s.add_argument("--force-network", action="store_true")
     s.add_argument("--width", type=int, default=1280)
     s.add_argument("--frame", choices=("pile", "run"), default="pile",
-                   help="frame the final pile (default) or use the movie's camera")
+                   help="frame the final pile tightly (default) or use the movie's frame (--camera)")
+    _view_arguments(s)
     s.set_defaults(func=cmd_still)
+
+    rp = sub.add_parser("report", help="write RUN_DIR/report.html: movie, stills, analysis, figures, summary")
+    rp.add_argument("run_dir")
+    rp.add_argument("--width", type=int, default=960, help="movie and still width in pixels")
+    rp.set_defaults(func=cmd_report)
 
     a = sub.add_parser("analyze", help="measure a run: angle of repose, packing, contacts, events")
     a.add_argument("run_dir")

@@ -35,7 +35,7 @@ class StabilityWarning(UserWarning):
 # (engine/integrator.py for the schemes and corrector tables, viz/colours.py for colourings).
 INTEGRATORS = ("gear5",)
 GEAR_CORRECTORS = ("velocity", "position")
-COLOUR_MODES = ("order", "speed", "displacement", "contact_mode", "size", "fixed")
+COLOUR_MODES = ("order", "speed", "displacement", "contact_mode", "size", "fixed", "event")
 
 
 def _fail(key: str, message: str) -> None:

@@ -66,12 +66,12 @@ def test_movie_from_a_list_of_snapshots(tmp_path):
 
 
 def test_camera_is_fixed_for_the_whole_run(run):
-    view = View.for_run(run, WIDTH)
+    view = View.for_run(run, WIDTH, camera="all")
     cam = view.camera
     # frames the drop point and the final pile
     for x, y in [(0.0, 0.5 + 0.025), *run.final.position]:
         assert cam.x0 < x < cam.x1 and cam.y0 < y < cam.y1
-    assert view == View.for_run(run, WIDTH)
+    assert view == View.for_run(run, WIDTH, camera="all")
     # a disc that has landed is drawn at the same pixels in every later frame
     col, row = (int(v[0]) for v in cam.to_pixels([(-0.1, 0.025)]))
     patches = [tp.render(s, view=view)[row - 2:row + 3, col - 2:col + 3] for s in run.snapshots[1:]]

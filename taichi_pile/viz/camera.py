@@ -19,8 +19,15 @@ from ..io.rundir import Run
 from ..io.snapshot import Snapshot
 
 
+BACKGROUND_GAP = (60, 60, 60)  # between the panels of runs side by side
+
+
 class RenderError(ValueError):
     """Bad input to the renderer or a movie writer; the message names the argument or file."""
+
+
+class MovieError(RenderError):
+    """A movie or still cannot be written: bad argument, path or extension (a ValueError)."""
 
 
 def default_height(width: int) -> int:
@@ -78,6 +85,123 @@ class Camera:
             y1 = y0 + (x1 - x0) / aspect
         return cls(x0, y0, x1, y1, width, height)
 
+    @classmethod
+    def fit(cls, box: Sequence[float], width: int, height: int) -> "Camera":
+        """The camera that shows the world box (x0, y0, x1, y1) exactly, centred, widened
+        along one axis to the frame's aspect."""
+        x0, y0, x1, y1 = (float(v) for v in box)
+        if not (x1 > x0 and y1 > y0):
+            raise RenderError(f"camera: a box X0,Y0,X1,Y1 needs X1 > X0 and Y1 > Y0; got {tuple(box)}")
+        aspect = width / height
+        if (x1 - x0) / (y1 - y0) < aspect:
+            extra = (y1 - y0) * aspect - (x1 - x0)
+            x0, x1 = x0 - extra / 2, x1 + extra / 2
+        else:
+            extra = (x1 - x0) / aspect - (y1 - y0)
+            y0, y1 = y0 - extra / 2, y1 + extra / 2
+        return cls(x0, y0, x1, y1, int(width), int(height))
+
+    def widened(self, half_width: float, centre_x: float) -> "Camera":
+        """This camera with its floor row kept and its width set to 2 * half_width (m) about
+        centre_x; the height follows from the aspect."""
+        aspect = self.width / self.height
+        band = -self.y0  # the floor band below y = 0 scales with the frame
+        scale = 2 * half_width / (self.x1 - self.x0)
+        y0 = -band * scale
+        return Camera(centre_x - half_width, y0, centre_x + half_width, y0 + 2 * half_width / aspect,
+                      self.width, self.height)
+
+
+CAMERA_MODES = ("pile", "all")
+PILE_PAD = 0.04  # camera="pile": margin round the final pile, a fraction of its size
+
+
+def check_camera(camera) -> "str | tuple[float, float, float, float]":
+    """'pile', 'all', a box (x0, y0, x1, y1) in metres, or the text 'X0,Y0,X1,Y1'."""
+    if isinstance(camera, str) and camera in CAMERA_MODES:
+        return camera
+    try:
+        box = camera.split(",") if isinstance(camera, str) else list(camera)
+        box = tuple(float(v) for v in box)
+    except (TypeError, ValueError):
+        box = ()
+    if len(box) != 4 or not all(math.isfinite(v) for v in box):
+        raise RenderError(f"camera: must be 'pile', 'all' or a box X0,Y0,X1,Y1 (m); got {camera!r}")
+    if not (box[2] > box[0] and box[3] > box[1]):
+        raise RenderError(f"camera: a box X0,Y0,X1,Y1 needs X1 > X0 and Y1 > Y0; got {camera!r}")
+    return box
+
+
+@dataclass(frozen=True)
+class Inset:
+    """A small second camera drawn into the frame at pixel (left, top), with a mark at the
+    height `main_top` (m): the top edge of the main camera."""
+
+    camera: Camera
+    left: int
+    top: int
+    main_top: float
+
+
+def drop_column_inset(main: Camera, drop_x: float, drop_h: float, radius: float) -> Inset | None:
+    """The inset showing the floor up to the drop point at a smaller scale, below the time
+    stamp at the top left; None when the main camera already shows the drop point."""
+    if main.y1 >= drop_h + radius:
+        return None
+    height = max(16, int(0.46 * main.height))
+    top_world = drop_h + 3 * radius
+    bottom_world = -0.04 * top_world
+    scale = height / (top_world - bottom_world)
+    width = max(16, int(0.34 * height))
+    half = 0.5 * width / scale
+    cam = Camera(drop_x - half, bottom_world, drop_x + half, top_world, width, height)
+    fs = max(9, int(round(main.height / 36)))
+    return Inset(cam, fs, int(3.6 * fs), main.y1)
+
+
+def pile_box(snap: Snapshot) -> tuple[np.ndarray, np.ndarray]:
+    """Low and high corners (m) of the discs of the pile (analysis.pile.pile_mask; every disc
+    when it finds none): a disc that bounced away does not stretch the frame."""
+    from ..analysis.pile import pile_mask
+
+    keep = pile_mask(snap) if snap.n_discs > 1 else np.ones(snap.n_discs, bool)
+    if not keep.any():
+        keep = np.ones(snap.n_discs, bool)
+    p, r = snap.position[keep], snap.radius[keep, None]
+    return (p - r).min(axis=0), (p + r).max(axis=0)
+
+
+class FollowCamera:
+    """A camera that grows with the pile: at each frame it holds the final positions of the
+    discs dropped so far, padded, but its width grows by at most `rate` of itself a frame and
+    never shrinks, so the picture moves by a pixel or two between frames and never jumps.
+    It starts at `start_diameters` mean disc diameters wide and ends at most at `final`."""
+
+    def __init__(self, final: Camera, final_snap: Snapshot, rate: float = 0.004,
+                 start_diameters: float = 24.0):
+        self.final = final
+        self.rate = rate
+        self.centre = 0.5 * (final.x0 + final.x1)
+        if final_snap.n_discs:
+            x, r = final_snap.position[:, 0], final_snap.radius
+            self.reach = np.maximum.accumulate(np.abs(x - self.centre) + r)  # after k + 1 discs
+            start = 0.5 * start_diameters * 2 * float(np.mean(r))
+        else:
+            self.reach, start = np.zeros(1), 0.5 * (final.x1 - final.x0)
+        self.final_half = 0.5 * (final.x1 - final.x0)
+        self.pad = self.final_half / max(float(self.reach[-1]), 1e-12)  # the final frame's margin
+        self.half = min(start, self.final_half)
+
+    def step(self, n_discs: int) -> float:
+        """The half width (m) of the next frame, which holds n_discs discs."""
+        k = min(max(n_discs, 1), len(self.reach)) - 1
+        target = min(self.pad * float(self.reach[k]), self.final_half)
+        self.half = min(max(self.half, min(target, self.half * (1 + self.rate))), self.final_half)
+        return self.half
+
+    def camera(self, half: float) -> Camera:
+        return self.final.widened(half, self.centre)
+
 
 @dataclass(frozen=True)
 class View:
@@ -95,6 +219,8 @@ class View:
     displacement_range: tuple[float, float]
     force_scale: float
     rotation: bool = False
+    inset: Inset | None = None
+    events: object = None  # an EventTrack (viz.eventtrack) for colour_by="event" and events=True
 
     @classmethod
     def for_snapshots(cls, final: Snapshot, width: int = 1280, height: int | None = None,
@@ -148,9 +274,19 @@ class View:
 
     @classmethod
     def for_run(cls, run_or_snapshots, width: int = 1280, height: int | None = None,
-                force_scale: float | None = None, show_rotation: bool | None = None) -> "View":
+                force_scale: float | None = None, show_rotation: bool | None = None,
+                camera="pile") -> "View":
         """The fixed view of a taichi_pile.io.rundir.Run (final state + config's drop point)
-        or of a list of Snapshot (every disc of every frame)."""
+        or of a list of Snapshot (every disc of every frame).
+
+        camera: "pile" (default) frames the final pile, padded, so that it fills most of the
+        frame's width; discs in flight enter from the top edge and an inset at the top left
+        shows the drop column at a smaller scale. "all" frames the pile and the drop point.
+        A box (x0, y0, x1, y1) in metres (or "X0,Y0,X1,Y1") shows that box. Colour and force
+        scales do not depend on the camera.
+        """
+        camera = check_camera(camera)
+        config = None
         if isinstance(run_or_snapshots, Run):
             run = run_or_snapshots
             try:
@@ -160,11 +296,29 @@ class View:
             except Exception:  # a run written without a readable config: frame the frames
                 config = None
             extra = [] if config is not None or len(run.snapshots) == 0 else [run.snapshots[0]]
-            return cls.for_snapshots(run.final, width, height, config, extra, force_scale, show_rotation)
-        snaps = list(run_or_snapshots)
-        if not snaps:
-            raise RenderError("run_or_snapshots: no snapshots to show")
-        return cls.for_snapshots(snaps[-1], width, height, None, snaps[:-1], force_scale, show_rotation)
+            final = run.final
+            view = cls.for_snapshots(final, width, height, config, extra, force_scale, show_rotation)
+        else:
+            snaps = list(run_or_snapshots)
+            if not snaps:
+                raise RenderError("run_or_snapshots: no snapshots to show")
+            final = snaps[-1]
+            view = cls.for_snapshots(final, width, height, None, snaps[:-1], force_scale, show_rotation)
+        all_cam = view.camera
+        if camera == "all":
+            return view
+        if camera == "pile":
+            if not final.n_discs:
+                return view
+            lo, hi = pile_box(final)
+            cam = Camera.framing(lo, hi, all_cam.width, all_cam.height, pad=PILE_PAD)
+        else:
+            cam = Camera.fit(camera, all_cam.width, all_cam.height)
+        inset = None
+        if config is not None:
+            dep = config.deposition
+            inset = drop_column_inset(cam, dep.drop_point[0], dep.drop_point[1], dep.diameters.largest / 2)
+        return dataclasses.replace(view, camera=cam, inset=inset)
 
     @classmethod
     def for_pile(cls, run, width: int = 1280, force_scale: float | None = None,

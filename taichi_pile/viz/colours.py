@@ -27,6 +27,15 @@ CONTACT_COLOURS = {  # contact_mode legend: (label, RGB)
 }
 FORCE_LINE = (20.0, 20.0, 20.0)
 ROTATION_LINE = (15.0, 15.0, 15.0)
+INSET_BACKGROUND = (238.0, 238.0, 232.0)
+INSET_FRAME = (120, 120, 120)
+EVENT_BASE = (200.0, 200.0, 200.0)  # colour_by="event": a disc in no event going on
+EVENT_COLOURS = {  # the kinds of analysis.events.COUNTED_KINDS, lit up while they happen
+    "surface_avalanche": (230.0, 85.0, 20.0),
+    "internal_landslide": (190.0, 20.0, 160.0),
+    "internal_rearrangement": (0.0, 160.0, 170.0),
+    "crater": (240.0, 190.0, 0.0),
+}
 FADE = 0.75  # how far discs fade towards the background under a force network
 
 # colour tables by name: a matplotlib colour map, or "displacement" (made here)
@@ -130,6 +139,11 @@ def _fixed(snap: Snapshot, view: View, previous, colour) -> np.ndarray:
     return np.repeat(rgb[None, :], snap.n_discs, axis=0)
 
 
+def _by_event(snap: Snapshot, view: View, previous, colour) -> np.ndarray:
+    """Grey; render() paints the discs of the events going on (View.events) over it."""
+    return np.repeat(np.asarray(EVENT_BASE, np.float32)[None, :], snap.n_discs, axis=0)
+
+
 _COLOURINGS: dict[str, Callable[..., np.ndarray]] = {
     "order": _by_order,
     "speed": _by_speed,
@@ -137,6 +151,7 @@ _COLOURINGS: dict[str, Callable[..., np.ndarray]] = {
     "displacement": _by_displacement,
     "contact_mode": _by_contact_mode,
     "fixed": _fixed,
+    "event": _by_event,
 }
 
 if set(_COLOURINGS) != set(COLOUR_MODES):  # config.COLOUR_MODES and the renderer must agree

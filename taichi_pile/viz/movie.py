@@ -10,6 +10,7 @@ the run, so every frame has the same framing and scales.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from pathlib import Path
@@ -21,41 +22,21 @@ from ..io.atomic import publish, temporary_next_to
 from ..io.rundir import Run
 from ..io.snapshot import Snapshot
 from ..progress import ProgressBar
-from .camera import RenderError, View
+from .camera import MovieError, View
 from .colours import check_colour_by
 from .render import check_force_network, render
+from .scene import Scene, event_track, frames_of
 
 MOVIE_FORMATS = (".mp4", ".gif")
 STILL_FORMATS = (".png",)
 H264_PRESET = "superfast"  # x264 speed/size trade-off (see docs/rendering.md)
 
 
-class MovieError(RenderError):
-    """A movie or still cannot be written: bad argument, path or extension (a ValueError)."""
 
 
 # --------------------------------------------------------------------------------------------
 # Arguments
 # --------------------------------------------------------------------------------------------
-
-
-def _frames_of(run_or_snapshots, argument: str = "run_or_snapshots") -> tuple[Sequence[Snapshot], Run | None]:
-    if isinstance(run_or_snapshots, Run):
-        return run_or_snapshots.snapshots, run_or_snapshots
-    if isinstance(run_or_snapshots, Snapshot):
-        return [run_or_snapshots], None
-    if isinstance(run_or_snapshots, (str, os.PathLike)):
-        raise MovieError(f"{argument}: pass a Run (taichi_pile.load_run({str(run_or_snapshots)!r})) "
-                         f"or a list of Snapshot, not a path")
-    try:
-        snaps = list(run_or_snapshots)
-    except TypeError:
-        raise MovieError(f"{argument}: must be a taichi_pile Run or a list of Snapshot; "
-                         f"got {type(run_or_snapshots).__name__}") from None
-    bad = [type(s).__name__ for s in snaps if not isinstance(s, Snapshot)]
-    if bad:
-        raise MovieError(f"{argument}: every item must be a Snapshot; got {bad[0]}")
-    return snaps, None
 
 
 def _check_path(path, allowed: tuple[str, ...], argument: str = "path") -> Path:
@@ -69,7 +50,7 @@ def _check_path(path, allowed: tuple[str, ...], argument: str = "path") -> Path:
     return path
 
 
-def _check_number(name: str, value, minimum: float) -> None:
+def check_number(name: str, value, minimum: float) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or value < minimum:
         raise MovieError(f"{name}: must be a number >= {minimum:g}; got {value!r}")
@@ -105,46 +86,50 @@ def _writer(tmp: Path, width: int, height: int, fps: float, quality: float):
 
 def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network=False, width=1280,
                 progress=False, *, height=None, force_scale=None, show_rotation=None,
-                force_colour=False, quality=7.0) -> Path:
-    """Render every snapshot of a run into a movie at `path` (.mp4 H.264 or .gif); returns it.
+                force_colour=False, quality=7.0, camera="pile", follow=False, events=False,
+                t_from=None, t_to=None, speed=None) -> Path:
+    """Render the snapshots of a run into a movie at `path` (.mp4 H.264 or .gif); returns it.
 
     run_or_snapshots: a taichi_pile.snapshots.Run (frames read lazily, one at a time; the
-    camera and scales come from run.final and run.config) or a list of Snapshot (the camera
-    frames every disc of every snapshot). One frame per snapshot, at `fps` frames a second.
+    camera and scales come from run.final and run.config), a list of Snapshot (the camera
+    frames every disc of every snapshot), or a list of two or more Runs: side by side, on one
+    time axis and at one scale, each labelled with its directory's name; a shorter run holds
+    its last frame. One frame per stored snapshot (of the longest run), at `fps` frames a second.
     colour_by: one of config.COLOUR_MODES; force_network: False, True (over faded discs) or
     "only". width (even for .mp4; an odd width is rounded down), height (default 16:9).
     force_scale: the force (N) drawn at full line width (default: the final state's largest
     normal force). quality: 1..10 for H.264 (10 best). progress: a progress bar on stderr.
+    camera: "pile" (default: the final pile fills the frame's width, an inset shows the drop
+    column), "all" (pile and drop point) or a box (x0, y0, x1, y1) in metres. follow: the
+    frame starts small and grows with the pile, a pixel or two a frame (with "pile").
+    events: light up the analysed events (analysis.json; analysed and written when missing)
+    with captions and a timeline. t_from, t_to: the stretch of simulated time (s) shown.
+    speed: simulated seconds per second of movie (e.g. 0.1 for slow motion); each stored
+    frame is then held as long as it lasts: frames between snapshots are not invented.
     Raises MovieError (a ValueError) naming the argument or file; no partial movie is left.
     """
     check_colour_by(colour_by)
     check_force_network(force_network)
-    _check_number("fps", fps, 1e-3)
-    _check_number("quality", quality, 1)
+    check_number("fps", fps, 1e-3)
+    check_number("quality", quality, 1)
     width = _check_width(width)
     path = _check_path(path, MOVIE_FORMATS)
-    frames, run = _frames_of(run_or_snapshots)
-    if len(frames) == 0:
-        raise MovieError(f"run_or_snapshots: {getattr(run, 'path', 'the list')} has no frames to show")
     if path.suffix.lower() == ".mp4":
         width -= width % 2
         if height is not None:
             height = int(height) - int(height) % 2
-    view = View.for_run(run if run is not None else frames, width, height, force_scale=force_scale,
-                        show_rotation=show_rotation)
-    cam = view.camera
+    scene = Scene.of(run_or_snapshots, width, height, camera=camera, follow=follow,
+                     events=events or colour_by == "event", force_scale=force_scale,
+                     show_rotation=show_rotation, progress=progress)
+    times = scene.schedule(t_from, t_to, speed, fps)
     tmp = temporary_next_to(path, MovieError)
     gen = None
     try:
-        gen = _writer(tmp, cam.width, cam.height, float(fps), float(min(quality, 10)))
-        buf = np.empty((cam.height, cam.width, 3), np.uint8)
-        bar = ProgressBar(len(frames), f"movie {path.name}", enabled=progress, unit="frames")
-        previous = None
-        for k, snap in enumerate(frames):
-            render(snap, view=view, colour_by=colour_by, force_network=force_network,
-                   previous=previous if previous is not None else snap, force_colour=force_colour, out=buf)
-            gen.send(buf)
-            previous = snap
+        gen = _writer(tmp, scene.width, scene.height, float(fps), float(min(quality, 10)))
+        bar = ProgressBar(len(times), f"movie {path.name}", enabled=progress, unit="frames")
+        for k, t in enumerate(times):
+            gen.send(scene.frame(t, colour_by=colour_by, force_network=force_network,
+                                 force_colour=force_colour, events=events))
             bar.update(k + 1)
         bar.close()
         gen.close()
@@ -172,15 +157,26 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
 
 def write_still(run, path, time=None, width=1280, colour_by="order", force_network=False, *,
                 height=None, force_scale=None, show_rotation=None, force_colour=False,
-                frame="pile") -> Path:
+                frame="pile", camera="pile", events=False) -> Path:
     """Write one frame of a run as a PNG at `path`; returns it.
 
     run: a Run, a list of Snapshot or one Snapshot. time: the simulated time (s) whose nearest
     frame is drawn; None draws the final state. frame = "pile": the camera frames the final
     pile of a Run (height follows from the pile's aspect); "run": the camera of the run's
-    movie (drop point included), so that the still matches its movie frame. Colour and force
-    scales are always the movie's.
+    movie (`camera` as in write_movie), so that the still matches its movie frame. Colour and
+    force scales are always the movie's. run may also be a list of two or more Runs: their
+    frames at `time` (default: the end of the longest) side by side, as write_movie shows them.
+    events: light up the events going on (see write_movie).
     """
+    if isinstance(run, (list, tuple)) and len(run) > 1 and all(isinstance(r, Run) for r in run):
+        check_colour_by(colour_by)
+        path = _check_path(path, STILL_FORMATS)
+        scene = Scene.of(run, _check_width(width), height, camera=camera,
+                         events=events or colour_by == "event", force_scale=force_scale,
+                         show_rotation=show_rotation)
+        t = scene.schedule()[-1] if time is None else float(time)
+        return write_png(scene.frame(t, colour_by=colour_by, force_network=force_network,
+                                     force_colour=force_colour, events=events), path)
     if frame not in ("pile", "run"):
         raise MovieError(f"frame: must be 'pile' or 'run', got {frame!r}")
     check_colour_by(colour_by)
@@ -188,8 +184,8 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
     width = _check_width(width)
     path = _check_path(path, STILL_FORMATS)
     if time is not None:
-        _check_number("time", time, -math.inf)
-    frames, run_obj = _frames_of(run, "run")
+        check_number("time", time, -math.inf)
+    frames, run_obj = frames_of(run, "run")
     if run_obj is None and len(frames) == 0:
         raise MovieError("run: no snapshots to draw")
     if time is None:
@@ -206,9 +202,12 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
         view = View.for_pile(run_obj, width, force_scale=force_scale, show_rotation=show_rotation)
     else:
         view = View.for_run(run_obj if run_obj is not None else frames, width, height,
-                            force_scale=force_scale, show_rotation=show_rotation)
+                            force_scale=force_scale, show_rotation=show_rotation, camera=camera)
+    if events or colour_by == "event":
+        times = frames.times if hasattr(frames, "times") else np.array([s.time for s in frames])
+        view = dataclasses.replace(view, events=event_track(run_obj, frames, times))
     img = render(snap, view=view, colour_by=colour_by, force_network=force_network, previous=previous,
-                 force_colour=force_colour)
+                 force_colour=force_colour, events=events)
     write_png(img, path)
     return path
 

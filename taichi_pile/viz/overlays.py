@@ -14,7 +14,8 @@ import numpy as np
 
 from ..io.snapshot import Snapshot
 from .camera import View
-from .colours import CONTACT_COLOURS, FORCE_LINE, TEXT, ColourBar, colour_bar, force_colour_bar, lut
+from .colours import (CONTACT_COLOURS, EVENT_COLOURS, FORCE_LINE, TEXT, ColourBar, colour_bar,
+                      force_colour_bar, lut)
 
 _ATLAS_CHARS = "".join(chr(c) for c in range(32, 127))
 
@@ -130,8 +131,10 @@ def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
         bar = colour_bar(colour_by, view)
         if bar is not None:
             y = _draw_colour_bar(img, x_right, y, bar, fs)
-        elif colour_by == "contact_mode":
-            for name, rgb in CONTACT_COLOURS.items():
+        elif colour_by in ("contact_mode", "event"):
+            legend = CONTACT_COLOURS if colour_by == "contact_mode" else \
+                {k.replace("_", " "): v for k, v in EVENT_COLOURS.items()}
+            for name, rgb in legend.items():
                 draw_text(img, x_right - 2 * fs, y, name, fs, anchor="right")
                 _fill(img, x_right - fs, y + fs // 4, x_right, y + fs + fs // 4, rgb)
                 y += int(1.4 * fs)
@@ -144,3 +147,44 @@ def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
             yl = y + int(1.6 * fs)
             _fill(img, x_right - 3 * fs, yl - force_width / 2, x_right, yl + max(1, force_width / 2),
                   FORCE_LINE)
+
+
+def draw_label(img: np.ndarray, text: str) -> int:
+    """A title at the top centre; returns the row below it."""
+    H, W = img.shape[:2]
+    fs = max(9, int(round(H / 36)))
+    tw, th = text_size(text, fs)
+    draw_text(img, (W - tw) // 2, fs // 2, text, fs)
+    return fs // 2 + int(1.3 * fs)
+
+
+def draw_event_overlays(img: np.ndarray, time: float, track, top: int = 0) -> None:
+    """Captions of the events going on (top centre, one line each, largest first) and the
+    run's event timeline along the bottom edge with a cursor at `time`."""
+    H, W = img.shape[:2]
+    fs = max(9, int(round(H / 36)))
+    active = track.active(time)
+    y = max(fs // 2, top)
+    for e in active[:3]:
+        text = e.caption
+        tw, _ = text_size(text, fs)
+        x = (W - tw) // 2
+        _fill(img, x - fs, y + fs // 4, x - fs // 3, y + fs, EVENT_COLOURS[e.kind])
+        draw_text(img, x, y, text, fs)
+        y += int(1.3 * fs)
+    if len(active) > 3:
+        draw_text(img, W // 2, y, f"+ {len(active) - 3} more", fs)
+    # timeline: the whole run from t_first to t_last
+    h = max(6, fs // 2 + 2)
+    y0, x0, x1 = H - h - 2, fs, W - fs
+    span = max(track.t_last - track.t_first, 1e-12)
+    _fill(img, x0, y0, x1, y0 + h, (225, 225, 220))
+
+    def at(t):
+        return x0 + (x1 - x0) * (t - track.t_first) / span
+
+    for e in track.events:
+        a, b = at(e.t_start), at(e.t_end)
+        _fill(img, a, y0, max(b, a + 2), y0 + h, EVENT_COLOURS[e.kind])
+    c = int(round(at(min(max(time, track.t_first), track.t_last))))
+    _fill(img, c - 1, y0 - 3, c + 1, y0 + h + 2, TEXT)

@@ -12,10 +12,10 @@ import numpy as np
 
 from ..engine.runtime import ensure_init
 from ..io.snapshot import Snapshot
-from .camera import Camera, RenderError, View
-from .colours import (BACKGROUND, FADE, FIXED_COLOUR, FLOOR, FORCE_LINE, FORCE_LUT, ROTATION_LINE,
-                      check_colour_by, disc_colours, map_to_lut)
-from .overlays import draw_overlays
+from .camera import Camera, Inset, RenderError, View
+from .colours import (BACKGROUND, FADE, FIXED_COLOUR, FLOOR, FORCE_LINE, FORCE_LUT, INSET_BACKGROUND,
+                      INSET_FRAME, ROTATION_LINE, check_colour_by, disc_colours, map_to_lut)
+from .overlays import draw_event_overlays, draw_label, draw_overlays
 from .raster import Backdrop, DiscRows, SegmentRows, rasterise
 
 OUTLINE_MIN_RADIUS = 3.0  # pixels: smaller discs get no darkened rim (it would swallow them)
@@ -64,7 +64,8 @@ def force_segments(snap: Snapshot, view: View, colour: bool = False,
 def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, colour_by: str = "order",
            force_network: bool | str = False, previous: Snapshot | None = None, view: View | None = None,
            show_rotation: bool | None = None, colour=FIXED_COLOUR, force_colour: bool = False,
-           overlays: bool = True, outline: bool = True, out: np.ndarray | None = None) -> np.ndarray:
+           overlays: bool = True, outline: bool = True, out: np.ndarray | None = None,
+           events: bool = False, label: str | None = None) -> np.ndarray:
     """Draw one snapshot off-screen; returns a (height, width, 3) uint8 RGB image.
 
     colour_by: one of config.COLOUR_MODES ("displacement" needs `previous`). force_network:
@@ -73,6 +74,10 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     snapshot alone (width x height, height default 16:9). show_rotation: a radius line on each
     disc (default: when any angle or omega is non-zero, or the view says so). overlays: time
     stamp, scale bar, colour bar or legend. out: an image array to draw into (reused by movies).
+    events: light up the discs of the events going on (the view's EventTrack), with a caption
+    and the run's event timeline along the bottom (always on with colour_by="event").
+    label: a title at the top centre (the run's name, side by side).
+    The view's inset (View.for_run(camera="pile")) shows the drop column at a smaller scale.
     """
     check_colour_by(colour_by)
     check_force_network(force_network)
@@ -86,12 +91,13 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
         raise RenderError(f"out: must be a C-contiguous uint8 array of shape {(cam.height, cam.width, 3)}")
 
     n = snapshot.n_discs
+    fills = None
+    if n:
+        fills = disc_colours(snapshot, colour_by, view, previous, colour)
+        if view.events is not None and (events or colour_by == "event"):
+            fills = view.events.highlight(snapshot, fills)
     if n and force_network != "only":
-        discs = DiscRows.zeros(n)  # filled in place: a snapshot whose arrays disagree raises
-        discs.centre[:, 0], discs.centre[:, 1] = cam.to_pixels(snapshot.position)
-        discs.radius[:] = snapshot.radius * cam.scale
-        discs.fill[:] = disc_colours(snapshot, colour_by, view, previous, colour)
-        discs.angle[:] = snapshot.angle
+        discs = disc_rows(snapshot, cam, fills)
         mean_radius = float(np.mean(discs.radius))
     else:
         discs, mean_radius = DiscRows.zeros(0), 0.0
@@ -103,7 +109,49 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
         rotation=view.rotation if show_rotation is None else bool(show_rotation),
         rotation_colour=ROTATION_LINE, rotation_half_width=max(0.5, 0.08 * mean_radius))
     rasterise(out, discs, segments, backdrop)
+    if view.inset is not None:
+        draw_inset(out, snapshot, fills, view.inset)
     if overlays:
         draw_overlays(out, snapshot, view, colour_by, force_network, force_colour,
                       force_line_width(snapshot, cam))
+    top = draw_label(out, label) if overlays and label else 0
+    if view.events is not None and (events or colour_by == "event") and overlays:
+        draw_event_overlays(out, snapshot.time, view.events, top)
     return out
+
+
+def disc_rows(snap: Snapshot, cam: Camera, fills) -> DiscRows:
+    """The discs of a snapshot in the pixels of `cam`, filled with `fills` ((N, 3) RGB)."""
+    discs = DiscRows.zeros(snap.n_discs)  # filled in place: a snapshot whose arrays disagree raises
+    discs.centre[:, 0], discs.centre[:, 1] = cam.to_pixels(snap.position)
+    discs.radius[:] = snap.radius * cam.scale
+    discs.fill[:] = fills
+    discs.angle[:] = snap.angle
+    return discs
+
+
+def draw_inset(out: np.ndarray, snap: Snapshot, fills, inset: Inset) -> None:
+    """The inset camera's picture of the discs (no outlines, no force lines) framed in out,
+    with a tick at each side at the top edge of the main camera."""
+    cam = inset.camera
+    img = np.empty((cam.height, cam.width, 3), np.uint8)
+    discs = disc_rows(snap, cam, fills) if snap.n_discs else DiscRows.zeros(0)
+    discs.radius[:] = np.maximum(discs.radius, 0.75)  # a disc stays visible at the small scale
+    backdrop = Backdrop(background=INSET_BACKGROUND, floor=FLOOR,
+                        floor_y=float(cam.to_pixels([(0.0, 0.0)])[1][0]), fade=0.0, outline=0.0,
+                        outline_dark=OUTLINE_DARK, rotation=False, rotation_colour=ROTATION_LINE,
+                        rotation_half_width=0.5)
+    rasterise(img, discs, SegmentRows.none(), backdrop)
+    row = int(cam.to_pixels([(0.0, inset.main_top)])[1][0])
+    if 0 <= row < cam.height:  # where the main picture's top edge is
+        img[row, ::3] = INSET_FRAME
+    H, W = out.shape[:2]
+    x0, y0 = inset.left, inset.top
+    x1, y1 = min(x0 + cam.width, W), min(y0 + cam.height, H)
+    if x1 <= x0 or y1 <= y0:
+        return
+    out[y0:y1, x0:x1] = img[:y1 - y0, :x1 - x0]
+    out[max(y0 - 1, 0), max(x0 - 1, 0):x1 + 1] = INSET_FRAME
+    out[min(y1, H - 1), max(x0 - 1, 0):x1 + 1] = INSET_FRAME
+    out[max(y0 - 1, 0):y1 + 1, max(x0 - 1, 0)] = INSET_FRAME
+    out[max(y0 - 1, 0):y1 + 1, min(x1, W - 1)] = INSET_FRAME
