@@ -1,5 +1,8 @@
 """Movies and stills from a tiny synthetic run directory (no simulation engine needed)."""
 
+import dataclasses
+import math
+
 import imageio.v2 as iio2
 import imageio.v3 as iio
 import numpy as np
@@ -10,6 +13,7 @@ from taichi_pile.viz.movie import MovieError, write_movie, write_still
 from taichi_pile.viz.camera import View
 from taichi_pile.io.rundir import RunError, RunWriter
 
+from taichi_pile.viz import colours
 from test_render import make_contacts, make_snapshot
 
 N_FRAMES = 4
@@ -161,3 +165,161 @@ def test_bad_runs(tmp_path):
         write_movie([], tmp_path / "m.mp4")
     assert not (tmp_path / "m.mp4").exists()
     assert issubclass(MovieError, ValueError)
+
+
+# ---- cameras, events, runs side by side ----------------------------------------------------
+
+from taichi_pile.viz.colours import EVENT_COLOURS, FIXED_COLOUR  # noqa: E402
+from taichi_pile.viz.eventtrack import EventTrack  # noqa: E402
+from taichi_pile.viz.scene import Scene  # noqa: E402
+
+R = 0.01
+
+
+def heap(n_base=24, n_rows=7):
+    """Discs of radius R stacked in a heap on the floor (n_rows rows, a gentle slope as in a
+    real pile), the centre column first."""
+    pos = []
+    for row in range(min(n_rows, n_base)):
+        for i in range(n_base - row):
+            pos.append(((i - (n_base - row - 1) / 2) * 2 * R, R + row * math.sqrt(3) * R))
+    pos = np.array(pos)
+    return pos[np.argsort(np.abs(pos[:, 0]) + 0.3 * pos[:, 1], kind="stable")]
+
+
+def growing(pos, markers=(), n_frames=None, drop=(0.0, 1.0)):
+    """One frame per disc: discs 0..k at their heap positions and disc k+1 falling at `drop`.
+    Disc order is the last order except for `markers` (order 0), so order colouring shows them."""
+    n = len(pos)
+    order = np.full(n, n - 1)
+    order[list(markers)] = 0
+    snaps = []
+    for k in range(n_frames or n):
+        p = np.vstack([pos[:k], [drop]])
+        c = make_contacts([(m, -1) for m in range(k)], [1.0] * k)
+        snaps.append(make_snapshot(p, [R] * (k + 1), time=0.1 * k, contacts=c, order=order[:k + 1]))
+    return snaps
+
+
+def write_heap_run(path, pos, n_frames=None, drop=(0.0, 1.0)):
+    cfg = tp.Config().replace(deposition={"n_discs": len(pos), "drop_point": list(drop),
+                                          "diameters": {"distribution": "mono", "value": 2 * R}})
+    writer = RunWriter(path, {"config": cfg.to_dict()})
+    snaps = growing(pos, n_frames=n_frames, drop=drop)
+    for s in snaps:
+        writer.add_frame(s)
+    final = make_snapshot(pos[:len(snaps)], [R] * len(snaps), time=snaps[-1].time + 0.1,
+                          contacts=make_contacts([(m, -1) for m in range(len(snaps))], [1.0] * len(snaps)))
+    writer.finish(final, {"wall_time": 0.0})
+    return tp.load_run(path)
+
+
+def disc_columns(img, rgb, tol=40):
+    """Columns holding pixels within tol of the colour rgb."""
+    near = np.abs(img.astype(float) - np.asarray(rgb, float)).max(axis=2) < tol
+    return np.flatnonzero(near.any(axis=0)), near
+
+
+def test_pile_camera_fills_the_frame_width(tmp_path):
+    run = write_heap_run(tmp_path / "heap", heap())
+    out = write_movie(run, tmp_path / "pile.mp4", width=320, colour_by="fixed")
+    with iio2.get_reader(out, format="FFMPEG") as reader:
+        last = [f for f in reader][-1]
+    cols, near = disc_columns(last[last.shape[0] // 2:], FIXED_COLOUR)  # the pile: the lower half
+    assert (cols.max() - cols.min() + 1) / last.shape[1] >= 0.8
+    # the old framing (drop point 1 m up in view) leaves the same pile far smaller
+    old = tp.render(run.final, view=View.for_run(run, 320, camera="all"), colour_by="fixed")
+    cols_all, _ = disc_columns(old, FIXED_COLOUR)
+    assert (cols_all.max() - cols_all.min() + 1) / old.shape[1] < 0.6
+    # the inset shows the drop column: the falling disc of the first frame is drawn there
+    view = View.for_run(run, 320)
+    assert view.inset is not None
+    first = tp.render(run.snapshots[0], view=view, colour_by="fixed")
+    ins = view.inset
+    box = first[ins.top:ins.top + ins.camera.height, ins.left:ins.left + ins.camera.width]
+    assert disc_columns(box, FIXED_COLOUR)[0].size > 0
+    assert disc_columns(first[ins.top + ins.camera.height + 2:], FIXED_COLOUR)[0].size == 0
+
+
+def test_follow_grows_smoothly(tmp_path):
+    pos = heap()
+    left = int(np.argmin(np.where(np.arange(len(pos)) < 60, pos[:, 0] + 10 * pos[:, 1], np.inf)))
+    snaps = growing(pos, markers=[left])
+    scene = Scene.of(snaps, 320, camera="pile", follow=True)
+    purple = colours.lut(colours.ORDER_LUT)[0]
+    xs = []
+    for t in scene.schedule()[left + 1:]:
+        img = scene.frame(t, colour_by="order", overlays=False)
+        _, near = disc_columns(img, purple, tol=12)
+        ys, cs = np.nonzero(near)
+        xs.append(cs.mean())
+    steps = np.abs(np.diff(xs))
+    assert steps.max() <= 3.0  # never more than a few pixels a frame
+    assert xs[-1] - xs[0] > 10  # but the frame did grow: the marker (left) moved towards the centre
+
+
+def test_event_highlight_lights_exactly_the_event_discs_in_exactly_its_frames():
+    pos = heap(10, 4)
+    n = len(pos)
+    c = make_contacts([(m, -1) for m in range(n)], [1.0] * n)
+    moved = np.arange(n - 3, n)  # drawn last, so nothing covers them
+    series = []
+    for k in range(10):
+        p = pos.copy()
+        shift = {6: 0.0, 7: 0.5, 8: 1.0}.get(k, 0.0 if k < 6 else 1.0)
+        p[moved, 0] -= shift * R
+        series.append(make_snapshot(p, [R] * n, time=0.1 * k, contacts=c))
+    track = EventTrack.from_records(
+        [{"kind": "surface_avalanche", "t_start": 0.6, "t_end": 0.8, "discs": moved.tolist()}], 0.0, 0.9)
+    base = View.for_run(series, 320)
+    lit = dataclasses.replace(base, events=track)
+    colour = np.asarray(EVENT_COLOURS["surface_avalanche"])
+    for k, s in enumerate(series):
+        plain = tp.render(s, view=base, overlays=False, outline=False)
+        shown = tp.render(s, view=lit, events=True, overlays=False, outline=False)
+        changed = np.abs(plain.astype(int) - shown).max(axis=2) > 0
+        if k in (6, 7, 8):
+            cam = base.camera
+            x, y = cam.to_pixels(s.position)
+            inside = np.zeros_like(changed)
+            rows, cols = np.mgrid[:cam.height, :cam.width]
+            for i in moved:
+                inside |= np.hypot(cols + 0.5 - x[i], rows + 0.5 - y[i]) <= R * cam.scale + 1
+            assert changed.any() and not (changed & ~inside).any()
+            for i in moved:
+                assert np.array_equal(shown[int(y[i]), int(x[i])], colour.round().astype(np.uint8))
+        else:
+            assert not changed.any()
+    # the caption and the timeline are drawn over the frame
+    with_text = tp.render(series[7], view=lit, events=True)
+    assert not np.array_equal(with_text, tp.render(series[7], view=lit, events=True, overlays=False))
+
+
+def test_side_by_side_holds_the_shorter_run(tmp_path):
+    pos = heap(8)
+    long_run = write_heap_run(tmp_path / "long", pos)
+    short_run = write_heap_run(tmp_path / "short", pos, n_frames=10)
+    scene = Scene.of([long_run, short_run], 320, 360)
+    times = scene.schedule()
+    assert len(times) == len(pos)  # the longer run's frames
+    top, bottom = scene.panels
+    assert (top.left, bottom.top) == (0, top.view.camera.height + 4) or bottom.left > 0
+    assert top.view.camera.scale == pytest.approx(bottom.view.camera.scale)
+    frames = [scene.frame(t, colour_by="fixed").copy() for t in times]
+    sl = (slice(bottom.top, bottom.top + bottom.view.camera.height),
+          slice(bottom.left, bottom.left + bottom.view.camera.width))
+    short = [f[sl] for f in frames]
+    assert all(np.array_equal(short[9], s) for s in short[10:])  # held at its last frame
+    assert not np.array_equal(short[8], short[9])
+    assert not np.array_equal(frames[10][:top.view.camera.height], frames[-1][:top.view.camera.height])
+    out = write_movie([long_run, short_run], tmp_path / "both.gif", width=160)
+    assert count_frames(out) == len(pos)
+    still = iio.imread(write_still([long_run, short_run], tmp_path / "both.png", time=0.5, width=160))
+    assert still.shape == (90, 160, 3)
+
+
+def test_slow_motion_holds_stored_frames(run, tmp_path):
+    out = write_movie(run, tmp_path / "slow.gif", width=WIDTH, fps=10, t_from=0.1, t_to=0.3, speed=0.1)
+    assert count_frames(out) == 21  # 0.2 s at 0.1x and 10 frames a second
+    scene = Scene.of(run, WIDTH)
+    assert [scene.panels[0].index_at(t) for t in scene.schedule(0.1, 0.3, 0.1, 10)[::5]] == [1, 1, 2, 2, 3]

@@ -178,7 +178,7 @@ class FollowCamera:
     It starts at `start_diameters` mean disc diameters wide and ends at most at `final`."""
 
     def __init__(self, final: Camera, final_snap: Snapshot, rate: float = 0.004,
-                 start_diameters: float = 24.0):
+                 start_diameters: float = 12.0):
         self.final = final
         self.rate = rate
         self.centre = 0.5 * (final.x0 + final.x1)
