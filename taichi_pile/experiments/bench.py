@@ -185,7 +185,8 @@ def run(args: argparse.Namespace) -> int:
               f"{r['builds']} neighbour rebuilds): {r['total']:.1f} s whole = deposit {r['deposit']:.1f} s "
               f"(stepping {r['stepping']:.1f} s, {r['rate']:.3e} disc-steps/s) + movie {r['movie']:.1f} s")
         if r["profile"]:
-            print("  " + "  ".join(f"{k} {v:.1f} s" for k, v in r["profile"].items()))
+            print("  where the deposit's time went: " + ", ".join(
+                f"{k.removesuffix('_s').replace('_', ' ')} {v:.1f} s" for k, v in r["profile"].items()))
     return 0
 
 

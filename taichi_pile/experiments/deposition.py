@@ -124,7 +124,7 @@ class _Deposition:
 
     # what a checkpoint keeps of it (the rest follows from the configuration)
     STATE = ("released", "last_release", "blocked_since", "stopped_early", "settled", "disc_steps",
-             "end_step", "wall_before")
+             "end_step", "wall_before", "profile")
 
     def __init__(self, cfg: Config, sim, writer: RunWriter, progress: bool):
         self.cfg, self.sim, self.writer = cfg, sim, writer
@@ -144,6 +144,9 @@ class _Deposition:
         self.disc_steps = 0
         self.end_step: int | None = None  # when the final settling must end
         self.wall_before = 0.0  # wall time spent before a resume
+        # where the wall time goes (summary.json "profile"); the first advance compiles the kernels
+        self.profile = {"first_advance_s": None, "stepping_s": 0.0, "frames_s": 0.0,
+                        "settle_checks_s": 0.0, "releases_s": 0.0}
         self.interrupted: int | None = None  # the signal that asks for a checkpoint and a stop
         self.by_time = dep.release == "interval"  # progress in simulated time, else in discs
         total = (dep.n_discs - 1) * dep.interval + _FALL_TIME_GUESS if self.by_time else dep.n_discs
@@ -169,10 +172,12 @@ class _Deposition:
                 if self.interrupted:
                     raise SystemExit(128 + self.interrupted)
             if self._releasing() and self._release_due(step):
-                self._release()
+                with self._timed("releases_s"):
+                    self._release()
             all_out = not self._releasing()
             if self.snapshots.fires(step):
-                self.writer.add_frame(sim.snapshot())
+                with self._timed("frames_s"):
+                    self.writer.add_frame(sim.snapshot())
             if all_out:
                 self.end_step = step + self.final_cap if self.end_step is None else self.end_step
                 if self.checks.fires(step) and step > self.last_release and self._is_settled():
@@ -182,7 +187,12 @@ class _Deposition:
                     break
             target = self._next_event(step, all_out)
             n_before = sim.n_discs
+            t0 = time.perf_counter()
             sim.advance(target - step)
+            seconds = time.perf_counter() - t0
+            if self.profile["first_advance_s"] is None:
+                self.profile["first_advance_s"] = seconds
+            self.profile["stepping_s"] += seconds
             self.disc_steps += n_before * (target - step)
             self._progress(time.perf_counter() - wall0)
         wall = self.wall_before + time.perf_counter() - wall0
@@ -191,6 +201,14 @@ class _Deposition:
         if self.writer.last_frame_time != final.time:  # the last frame is the final state
             self.writer.add_frame(final)
         self.writer.finish(final, self._summary(final, wall))
+
+    @contextmanager
+    def _timed(self, key: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.profile[key] += time.perf_counter() - t0
 
     # ---- checkpoints -----------------------------------------------------------------------
     def checkpoint(self, wall: float) -> None:
@@ -267,8 +285,8 @@ class _Deposition:
     def _is_settled(self) -> bool:
         """MODEL.md section 7: every disc at rest, none in flight (each has a contact) and the
         kinetic energy of each below deposition.settle_energy; not a mean over the discs."""
-        sim = self.sim
-        return sim.n_discs > 0 and bool(sim.all_at_rest(self.dep.settle_energy))
+        with self._timed("settle_checks_s"):
+            return self.sim.all_at_rest(self.dep.settle_energy)
 
     # ---- reporting -------------------------------------------------------------------------
     def _status(self) -> str:
@@ -301,6 +319,7 @@ class _Deposition:
             "kernel_mode": sim.kernel_mode,
             "frames": self.writer.frame_count,
             "stopped_early": self.stopped_early,
+            "profile": self.profile,
         }
 
 
