@@ -79,6 +79,11 @@ class Material:
     mu_s, mu_d: static and dynamic friction coefficients (mu_d <= mu_s). eps: stick velocity of
     the epsilon-criterion (m/s). gamma_t: tangential damping (N s/m), or "paper" for
     2 sqrt(m k_t) with m the smaller mass of the pair. clip_normal: no attractive normal force.
+    tangential: "stick-slip" (the paper's law, MODEL.md section 4) or "coulomb-spring" (the
+    linear history spring capped at mu_s F_n, LAMMPS gran/hooke/history; mu_d and eps unused).
+    rolling: rolling resistance with rotation = true, "none", "constant" (a constant
+    directional torque mu_r R_eff F_n) or "elastic-plastic" (Ai et al. 2011, a spring-dashpot
+    capped at mu_r R_eff F_n, with damping ratio eta_r). The laws are in docs/laws.md.
     """
 
     k_n: float = 1e5
@@ -89,6 +94,10 @@ class Material:
     eps: float = 1e-2
     gamma_t: float | str = "paper"
     clip_normal: bool = True
+    tangential: str = "stick-slip"
+    rolling: str = "none"
+    mu_r: float = 0.0
+    eta_r: float = 0.3
 
     def validate(self, prefix: str = "material") -> None:
         _positive(f"{prefix}.k_n", self.k_n)
@@ -111,6 +120,12 @@ class Material:
                 f"with clip_normal = true the smallest reachable restitution is "
                 f"{CLIPPED_MIN_RESTITUTION:.4f} (critical damping); got {e}",
             )
+        _one_of(f"{prefix}.tangential", self.tangential, laws.TANGENTIAL_LAWS)
+        _one_of(f"{prefix}.rolling", self.rolling, laws.ROLLING_LAWS)
+        _non_negative(f"{prefix}.mu_r", self.mu_r)
+        e_r = self.eta_r
+        if not isinstance(e_r, (int, float)) or isinstance(e_r, bool) or not 0 <= e_r <= 1:
+            _fail(f"{prefix}.eta_r", f"must lie in [0, 1], got {e_r!r}")
 
     @property
     def zeta(self) -> float:
@@ -326,6 +341,9 @@ class Config:
         _positive("dt", self.dt)
         if not isinstance(self.rotation, bool):
             _fail("rotation", f"must be true or false, got {self.rotation!r}")
+        for key, mat in (("material", self.material), ("floor", self.floor_material)):
+            if mat.rolling != "none" and not self.rotation:
+                _fail(f"{key}.rolling", f"'{mat.rolling}' acts on the discs' rotation: set rotation = true")
         _one_of("integrator", self.integrator, INTEGRATORS)
         _one_of("gear_corrector", self.gear_corrector, GEAR_CORRECTORS)
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):

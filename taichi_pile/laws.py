@@ -18,6 +18,11 @@ C_REFUSE = 0.30
 C_WARN = 0.15
 MIN_STEPS_PER_COLLISION = 20
 
+# The contact laws a material may choose (docs/laws.md): the kernels take the index in the tuple.
+TANGENTIAL_LAWS = ("stick-slip", "coulomb-spring")
+ROLLING_LAWS = ("none", "constant", "elastic-plastic")
+ROLLING_STIFFNESS_FACTOR = 2.25  # k_r = 2.25 k_n mu_r^2 R_eff^2 (Ai et al. 2011)
+
 
 # ---- shared by the kernels and the checks -----------------------------------------------------
 
@@ -45,6 +50,27 @@ def static_rate(gamma_t, gamma_n, m):
 def rotation_rate(gamma_t, m):
     """The rotational share of C_i / dt: gamma_t R^2 / I = 2 gamma_t / m, since I = m R^2 / 2."""
     return 2.0 * gamma_t / m
+
+
+def effective_radius(r_i, r_j):
+    """R_eff of a disc-disc contact (a disc-floor contact uses the disc's own radius)."""
+    return r_i * r_j / (r_i + r_j)
+
+
+def rolling_stiffness(k_n, mu_r, r_eff):
+    """k_r = 2.25 k_n mu_r^2 R_eff^2 (N m/rad) of the elastic-plastic rolling spring."""
+    return ROLLING_STIFFNESS_FACTOR * k_n * mu_r * mu_r * r_eff * r_eff
+
+
+def rolling_inertia(inertia, m, r):
+    """One disc's moment of inertia about its contact point, I + m R^2; the pair's I_r is the
+    reduced value of its two discs' (the floor: the disc's own)."""
+    return inertia + m * r * r
+
+
+def rolling_damping(eta_r, i_r, k_r):
+    """C_r = eta_r 2 sqrt(I_r k_r) (N m s/rad) of the elastic-plastic rolling dashpot."""
+    return 2.0 * eta_r * (i_r * k_r) ** 0.5
 
 
 # ---- restitution -> damping ratio (MODEL.md section 3) ----------------------------------------
@@ -111,8 +137,24 @@ def contact_stability_index(material, m_i: float, m_j: float | None, rotation: b
     g_n = normal_damping(damping_ratio(material.restitution, material.clip_normal), m_eff, material.k_n)
     rate = static_rate(g_t, g_n, m_i)
     if rotation:
-        rate += rotation_rate(g_t, m_i)
+        rate += rotation_rate(g_t, m_i) + rolling_rate(material, m_i)
     return dt * rate
+
+
+def rolling_rate(material, m_i: float, f_n_per_weight: float = 1.0, g: float = 9.81) -> float:
+    """The rolling resistance's share of C_i / dt, c / I_i with c the torque's slope against
+    omega_rel, at its largest: R_eff = R_i (the floor), F_n = f_n_per_weight m_i g.
+
+    elastic-plastic: C_r / I_i with I_r <= 3 I_i and k_r <= 4.5 k_n mu_r^2 I_i / m_i, so
+    C_r / I_i <= 2 eta_r mu_r sqrt(13.5 k_n / m_i), independent of the size;
+    constant: its regularised window |omega_rel| < eps / R_eff has the slope
+    mu_r F_n R_eff^2 / eps, so c / I_i = 2 mu_r F_n / (eps m_i).
+    """
+    if material.rolling == "elastic-plastic":
+        return 2.0 * material.eta_r * material.mu_r * math.sqrt(13.5 * material.k_n / m_i)
+    if material.rolling == "constant":
+        return 2.0 * material.mu_r * f_n_per_weight * g / material.eps
+    return 0.0
 
 
 # ---- the time step against the size distribution (MODEL.md section 6) -------------------------

@@ -27,11 +27,12 @@ class ContactTable:
         self.mode = ti.field(ti.i8)
         self.delta_t = ti.field(ti.f64)
         self.vt_prev = ti.field(ti.f64)
+        self.rolling = ti.field(ti.f64)  # the elastic-plastic rolling spring's torque (N m)
         # what the force evaluation found, kept for snapshots
         self.normal_force = ti.field(ti.f64)
         self.tangential_force = ti.field(ti.f64)
         self.overlap = ti.field(ti.f64)
-        for f in (self.partner, self.mode, self.delta_t, self.vt_prev, self.normal_force,
+        for f in (self.partner, self.mode, self.delta_t, self.vt_prev, self.rolling, self.normal_force,
                   self.tangential_force, self.overlap):
             ti.root.dense(ti.ijk, shape).place(f)
         self.count = ti.field(ti.i32, shape=(2, self.capacity))
@@ -48,11 +49,12 @@ class ContactTable:
         return slot
 
     @ti.func
-    def write(self, buf, i, q, j, mode, delta_t, vt, fn, ft, overlap):
+    def write(self, buf, i, q, j, mode, delta_t, vt, rolling, fn, ft, overlap):
         self.partner[buf, i, q] = j
         self.mode[buf, i, q] = ti.cast(mode, ti.i8)
         self.delta_t[buf, i, q] = delta_t
         self.vt_prev[buf, i, q] = vt
+        self.rolling[buf, i, q] = rolling
         self.normal_force[buf, i, q] = fn
         self.tangential_force[buf, i, q] = ft
         self.overlap[buf, i, q] = overlap

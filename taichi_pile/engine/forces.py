@@ -5,6 +5,9 @@ derived from the requested restitution at configuration time; clipped at 0 unles
 is false, and max(F_n, 0) always feeds the friction cap.
 Tangential (section 4): static spring-dashpot with the total static force capped by mu_s F_n,
 dynamic Coulomb friction mu_d F_n, switched by the epsilon-criterion and by sign reversals.
+Or, per material, the Coulomb-limited history spring of LAMMPS gran/hooke/history; and with
+rotation a rolling resistance, a constant directional torque or the elastic-plastic
+spring-dashpot of Ai et al. (2011). The laws are stated in docs/laws.md.
 The floor is a material of its own (index FLOOR); disc-disc contacts use index DISC.
 """
 
@@ -25,6 +28,15 @@ _normal_damping = ti.func(laws.normal_damping)
 _paper_tangential_damping = ti.func(laws.paper_tangential_damping)
 _static_rate = ti.func(laws.static_rate)
 _rotation_rate = ti.func(laws.rotation_rate)
+_effective_radius = ti.func(laws.effective_radius)
+_rolling_stiffness = ti.func(laws.rolling_stiffness)
+_rolling_inertia = ti.func(laws.rolling_inertia)
+_rolling_damping = ti.func(laws.rolling_damping)
+
+# the indices of laws.TANGENTIAL_LAWS and laws.ROLLING_LAWS
+STICK_SLIP, COULOMB_SPRING = (laws.TANGENTIAL_LAWS.index(n) for n in ("stick-slip", "coulomb-spring"))
+ROLL_NONE, ROLL_CONSTANT, ROLL_ELASTIC_PLASTIC = (
+    laws.ROLLING_LAWS.index(n) for n in ("none", "constant", "elastic-plastic"))
 
 
 @ti.data_oriented
@@ -41,6 +53,10 @@ class Materials:
         self.eps = ti.field(f64, shape=2)
         self.gamma_t = ti.field(f64, shape=2)  # < 0: "paper", 2 sqrt(m_small k_t)
         self.clip = ti.field(ti.i32, shape=2)
+        self.law = ti.field(ti.i32, shape=2)  # index in laws.TANGENTIAL_LAWS
+        self.rolling = ti.field(ti.i32, shape=2)  # index in laws.ROLLING_LAWS
+        self.mu_r = ti.field(f64, shape=2)
+        self.eta_r = ti.field(f64, shape=2)
 
     def set(self, index: int, mat: Material) -> None:
         self.k_n[index] = mat.k_n
@@ -51,6 +67,10 @@ class Materials:
         self.eps[index] = mat.eps
         self.gamma_t[index] = -1.0 if mat.gamma_t == "paper" else float(mat.gamma_t)
         self.clip[index] = int(mat.clip_normal)
+        self.law[index] = laws.TANGENTIAL_LAWS.index(mat.tangential)
+        self.rolling[index] = laws.ROLLING_LAWS.index(mat.rolling)
+        self.mu_r[index] = mat.mu_r
+        self.eta_r[index] = mat.eta_r
 
     @ti.func
     def normal(self, p, delta_n, v_n, m_eff):
@@ -71,6 +91,65 @@ class Materials:
 
     @ti.func
     def tangential(self, p, v_t, f_cap, gamma_t, is_new, mode_old, delta_t_old, vt_prev, dt):
+        """The material's tangential law: (F_t, mode, delta_t)."""
+        f_t, mode, delta_t = 0.0, STATIC, 0.0
+        if self.law[p] == COULOMB_SPRING:
+            f_t, mode, delta_t = self.coulomb_spring(p, v_t, f_cap, gamma_t, is_new, delta_t_old, dt)
+        else:
+            f_t, mode, delta_t = self.stick_slip(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_t_old, vt_prev, dt)
+        return f_t, mode, delta_t
+
+    @ti.func
+    def coulomb_spring(self, p, v_t, f_cap, gamma_t, is_new, xi_old, dt):
+        """The linear history spring of LAMMPS gran/hooke/history: F_t = -(k_t xi + gamma_t v_t);
+        above mu_s F_n, xi is rescaled so that |k_t xi + gamma_t v_t| = mu_s F_n. Returns
+        (F_t, mode, xi) with mode DYNAMIC while the cap acts, else STATIC."""
+        k_t = self.k_t[p]
+        xi = xi_old
+        if is_new:
+            xi = 0.0
+        xi += v_t * dt
+        f_t = -(k_t * xi + gamma_t * v_t)
+        cap = self.mu_s[p] * f_cap
+        mode = STATIC
+        if ti.abs(f_t) > cap:
+            scale = cap / ti.abs(f_t)
+            xi = (scale * (k_t * xi + gamma_t * v_t) - gamma_t * v_t) / k_t
+            f_t *= scale
+            mode = DYNAMIC
+        return f_t, mode, xi
+
+    @ti.func
+    def rolling_torque(self, p, w_rel, r_eff, i_r, f_cap, spring_old, is_new, dt):
+        """Rolling resistance of one contact: (torque on i, the new spring torque, the slope
+        c = -dM/d omega_rel for the stability index). w_rel = omega_i - omega_j; the torque on
+        j is the opposite. constant: -mu_r R_eff F_n clamp(R_eff w_rel / eps, -1, 1);
+        elastic-plastic: M_k -= k_r w_rel dt capped at mu_r R_eff F_n, plus -C_r w_rel below the
+        cap (none at it)."""
+        law = self.rolling[p]
+        m_max = self.mu_r[p] * r_eff * f_cap
+        torque, spring, slope = 0.0, 0.0, 0.0
+        if law == ROLL_CONSTANT:
+            window = self.eps[p] / r_eff  # |omega_rel| below which the torque is linear
+            torque = -m_max * ti.min(ti.max(w_rel / window, -1.0), 1.0)
+            if ti.abs(w_rel) < window:
+                slope = m_max / window
+        elif law == ROLL_ELASTIC_PLASTIC:
+            k_r = _rolling_stiffness(self.k_n[p], self.mu_r[p], r_eff)
+            spring = spring_old
+            if is_new:
+                spring = 0.0
+            spring -= k_r * w_rel * dt
+            if ti.abs(spring) > m_max:
+                spring = m_max * ti.math.sign(spring)
+                torque = spring
+            else:
+                slope = _rolling_damping(self.eta_r[p], i_r, k_r)
+                torque = spring - slope * w_rel
+        return torque, spring, slope
+
+    @ti.func
+    def stick_slip(self, p, v_t, f_cap, gamma_t, is_new, mode_old, delta_t_old, vt_prev, dt):
         """Stick-slip with the epsilon-criterion: (F_t, mode, delta_t)."""
         eps = self.eps[p]
         mode = mode_old
@@ -140,26 +219,34 @@ class ContactForces:
         return f_n * n + f_t * t, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n
 
     @ti.func
-    def _contact(self, p, i, j, n, delta_n, v_rel, m_i, m_j, spin, old, new, slot,
+    def _contact(self, p, i, j, n, delta_n, v_rel, m_i, m_j, spin, roll, old, new, slot,
                  table: ti.template(), dt, owns):
         """One contact of i with j (j = -1: floor) with its history record: read from buffer
-        `old`, and written (to i's slot `slot` of buffer `new`) only if `owns`. Returns the force
-        on i, F_t, whether the contact is static (1 or 0) and its gamma_t and gamma_n (the
-        static contacts' share of the stability index)."""
+        `old`, and written (to i's slot `slot` of buffer `new`) only if `owns`. roll: (omega_i -
+        omega_j, R_eff, I_r) for the rolling resistance (with rotation). Returns the force on i,
+        F_t, whether the contact is static (1 or 0), its gamma_t and gamma_n (the static
+        contacts' share of the stability index), the rolling torque on i and its slope."""
         q = table.find(old, i, j)
         is_new = q < 0
         mode_old = STATIC
         delta_old = 0.0
         vt_prev = 0.0
+        spring_old = 0.0
         if not is_new:
             mode_old = ti.cast(table.mode[old, i, q], ti.i32)
             delta_old = table.delta_t[old, i, q]
             vt_prev = table.vt_prev[old, i, q]
+            if ti.static(self.rotation):
+                spring_old = table.rolling[old, i, q]
         f, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n = self.pair(
             p, n, delta_n, v_rel, m_i, m_j, spin, is_new, mode_old, delta_old, vt_prev, dt)
+        torque_r, spring, slope_r = 0.0, 0.0, 0.0
+        if ti.static(self.rotation):
+            torque_r, spring, slope_r = self.materials.rolling_torque(
+                p, roll[0], roll[1], roll[2], ti.max(f_n, 0.0), spring_old, is_new, dt)
         if owns and slot < table.max_contacts:
-            table.write(new, i, slot, j, mode, delta_t, v_t, f_n, f_t, delta_n)
-        return f, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n
+            table.write(new, i, slot, j, mode, delta_t, v_t, spring, f_n, f_t, delta_n)
+        return f, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n, torque_r, slope_r
 
     @ti.func
     def evaluate(self, i, discs: ti.template(), grid: ti.template(), table: ti.template(), errors: ti.template(), dt):
@@ -183,11 +270,18 @@ class ContactForces:
         # the floor y = 0
         delta_f = r_i - x_i[1]
         if delta_f > 0.0:
-            f, f_t, static, gamma_t, gamma_n = self._contact(FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i,
-                                                             m_i, m_i, r_i * w_i, old, new, slot, table, dt, True)
+            roll = ti.Vector([0.0, 0.0, 0.0])
+            if ti.static(self.rotation):
+                roll = ti.Vector([w_i, r_i, _rolling_inertia(discs.inertia[i], m_i, r_i)])
+            f, f_t, static, gamma_t, gamma_n, torque_r, slope_r = self._contact(
+                FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i, m_i, m_i, r_i * w_i, roll, old, new, slot,
+                table, dt, True)
             f_i += f
             tau_i += -r_i * f_t
             rate_i += static * self._stability_rate(gamma_t, gamma_n, m_i)
+            if ti.static(self.rotation):
+                tau_i += torque_r
+                rate_i += slope_r / discs.inertia[i]
             n_static_i += static
             slot += 1
             deepest = delta_f
@@ -207,13 +301,15 @@ class ContactForces:
                 n = d / dist
                 m_a, m_b = discs.mass[a], discs.mass[b]
                 w_a, w_b = 0.0, 0.0
+                roll = ti.Vector([0.0, 0.0, 0.0])
                 if ti.static(self.rotation):
                     w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
+                    roll = ti.Vector([w_a - w_b, _effective_radius(r_a, r_b), _reduced_mass(
+                        _rolling_inertia(discs.inertia[a], m_a, r_a), _rolling_inertia(discs.inertia[b], m_b, r_b))])
                 owns = a == i
-                f, f_t, static, gamma_t, gamma_n = self._contact(DISC, a, b, n, reach - dist,
-                                                                 discs.velocity(a, dt) - discs.velocity(b, dt), m_a,
-                                                                 m_b, r_a * w_a + r_b * w_b, old, new, slot, table,
-                                                                 dt, owns)
+                f, f_t, static, gamma_t, gamma_n, torque_r, slope_r = self._contact(
+                    DISC, a, b, n, reach - dist, discs.velocity(a, dt) - discs.velocity(b, dt), m_a, m_b,
+                    r_a * w_a + r_b * w_b, roll, old, new, slot, table, dt, owns)
                 if owns:
                     f_i += f
                     slot += 1
@@ -221,11 +317,15 @@ class ContactForces:
                     f_i -= f  # Newton's third law, exactly: the owner's force, reversed
                 tau_i += -r_i * f_t  # -R F_t on both discs of a pair
                 rate_i += static * self._stability_rate(gamma_t, gamma_n, m_i)
+                if ti.static(self.rotation):  # the rolling torque: +M on the owner, -M on the other
+                    tau_i += ti.select(owns, torque_r, -torque_r)
+                    rate_i += slope_r / discs.inertia[i]
                 n_static_i += static
                 if ti.static(not self.full_lists):  # half lists: j's share, atomically
                     discs.force[j] -= f
                     if ti.static(self.rotation):
-                        discs.torque[j] += -r_b * f_t
+                        discs.torque[j] += -r_b * f_t - torque_r
+                        discs.stability_rate[j] += slope_r / discs.inertia[j]
                     discs.stability_rate[j] += static * self._stability_rate(gamma_t, gamma_n, m_b)
                     discs.n_static[j] += static
                 deepest = ti.max(deepest, reach - dist)
