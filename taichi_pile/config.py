@@ -349,9 +349,9 @@ class Numerics:
 
     def bytes_per_disc(self) -> int:
         """The engine's memory per disc of capacity (an upper estimate): the contact table
-        (2 buffers x max_contacts slots of 45 bytes), the neighbour list (4 bytes an entry),
+        (2 buffers x max_contacts slots of 53 bytes), the neighbour list (4 bytes an entry),
         the grid's cells (8 per disc, 8 bytes each) and the disc state (about 400 bytes)."""
-        return 2 * self.max_contacts * 45 + 4 * self.max_neighbours + 64 + 400
+        return 2 * self.max_contacts * 53 + 4 * self.max_neighbours + 64 + 400
 
 
 # --------------------------------------------------------------------------------------------
