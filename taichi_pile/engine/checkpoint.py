@@ -143,3 +143,4 @@ def restore(sim, arrays: dict[str, np.ndarray], path: Path) -> None:
             raise CheckpointError(f"{path}: field {name} has shape {a.shape}, this engine's is "
                                   f"{f.to_numpy().shape}")
         f.from_numpy(a)
+    sim.discs.count = int(sim.discs.n[None])  # the host's count of the restored discs

@@ -85,6 +85,7 @@ class DiscPlacement:
     def add(self, start: int, a: dict) -> None:
         self._kernel_store(start, a["positions"], a["velocities"], a["radii"], a["masses"],
                            a["angles"], a["omegas"])
+        self.discs.count = start + len(a["radii"])  # with d.n, set by _kernel_store
         self._kernel_initial_forces(start, a["velocities"], a["omegas"])
         ratio = float(self.deepest[None])
         if ratio > DEEP_OVERLAP:

@@ -101,6 +101,7 @@ class Simulation:
         self._steps = 0
         self._warned_c = False
         self._kernel_clear()
+        self.discs.count = 0
         return self
 
     @ti.kernel
@@ -133,7 +134,7 @@ class Simulation:
 
     @property
     def n_discs(self) -> int:
-        return int(self.discs.n[None])
+        return self.discs.count
 
     @property
     def step_count(self) -> int:

@@ -34,7 +34,8 @@ class DiscState:
         for f in (self.gear, self.gear_phi, self.radius, self.mass, self.inertia, self.force,
                   self.torque, self.stability_rate, self.n_static, self.x_build):
             ti.root.dense(ti.i, self.capacity).place(f)
-        self.n = ti.field(i32, shape=())  # live discs
+        self.count = 0  # live discs: the one count, kept on the host (read on every event)
+        self.n = ti.field(i32, shape=())  # the kernels' copy of count, written with it
 
     @ti.func
     def position(self, i):
