@@ -205,3 +205,29 @@ def test_serial_and_parallel_kernels_agree(make_sim):
     a, b = snaps
     assert np.abs(a.position - b.position).max() < 1e-9
     assert len(a.contacts) == len(b.contacts) > n / 2
+
+
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+def test_the_phase_profile_steps_as_advance_does(make_sim, mode):
+    """Simulation.profile runs the same phases, one kernel each: the same state bit for bit."""
+    from taichi_pile.experiments.bench import dense_bed
+
+    bed = dense_bed(10_000)
+    keep = bed["positions"][:, 0] < 0.7  # a strip of the dense bed: contacts from the start
+    bed = {k: v[keep] for k, v in bed.items()}
+    snaps = []
+    for profiled in (False, True):
+        sim = make_sim(config(numerics=dict(kernel_mode=mode)), capacity=1024)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            sim.add_discs(**bed)
+            sim.advance(100)
+            if profiled:
+                p = sim.profile(99)
+                assert p["steps"] == 99 and set(p["seconds"]) == {"predict", "rebuild", "forces", "correct"}
+            else:
+                sim.advance(100)
+        snaps.append(sim.snapshot())
+    a, b = snaps
+    assert a.step == b.step == 200 and len(a.contacts) > 1000
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.contacts.delta_t, b.contacts.delta_t)

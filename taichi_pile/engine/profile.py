@@ -24,60 +24,40 @@ class PhaseProfiler:
         """Advance 1 + `steps` steps: one untimed (the kernels compile at their first call),
         then `steps` timed; seconds per phase, and the neighbour rebuilds among them."""
         sim = self.sim
-        kernels = dict(zip(PHASES, (self._predict, self._rebuild, self._forces, self._correct)))
-        for kernel in kernels.values():
-            kernel()
+        phases = dict(zip(PHASES, (sim._phase_predict, self._build, sim._phase_forces, sim._phase_correct)))
+        for phase in phases.values():
+            self._kernel_phase(phase)
+        self._kernel_flip()
         sim._steps += 1
         seconds = dict.fromkeys(PHASES, 0.0)
         builds = sim.neighbour_builds
         ti.sync()
         for _ in range(int(steps)):
-            for name, kernel in kernels.items():
+            for name, phase in phases.items():
                 t0 = time.perf_counter()
-                kernel()
+                self._kernel_phase(phase)
+                if name == "correct":
+                    self._kernel_flip()
                 ti.sync()
                 seconds[name] += time.perf_counter() - t0
         sim._steps += int(steps)
         sim._check()
         return {"steps": int(steps), "seconds": seconds, "rebuilds": sim.neighbour_builds - builds}
 
-    @ti.kernel
-    def _predict(self):
-        n = self.sim.discs.n[None]
-        if ti.static(self.serial):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                self.sim._phase_predict(n)
-        else:
-            self.sim._phase_predict(n)
+    @ti.func
+    def _build(self, n):
+        self.sim.grid.build(n, self.sim.discs)
 
     @ti.kernel
-    def _rebuild(self):
+    def _kernel_phase(self, phase: ti.template()):
         n = self.sim.discs.n[None]
-        if ti.static(self.serial):
+        if ti.static(self.serial):  # as inside the many-steps kernel: every loop serial
             ti.loop_config(serialize=True)
             for _ in range(1):
-                self.sim.grid.build(n, self.sim.discs)
+                phase(n)
         else:
-            self.sim.grid.build(n, self.sim.discs)
+            phase(n)
 
     @ti.kernel
-    def _forces(self):
-        n = self.sim.discs.n[None]
-        if ti.static(self.serial):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                self.sim._phase_forces(n)
-        else:
-            self.sim._phase_forces(n)
-
-    @ti.kernel
-    def _correct(self):
-        n = self.sim.discs.n[None]
-        if ti.static(self.serial):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                self.sim._phase_correct(n)
-        else:
-            self.sim._phase_correct(n)
+    def _kernel_flip(self):
         self.sim.table.parity[None] = 1 - self.sim.table.parity[None]
