@@ -11,7 +11,7 @@ whose phases are parallel loops over discs (large systems, GPUs) with full neigh
 disc sums the forces on itself, a pair is evaluated from its owner's side so both discs get the
 same numbers, and no float atomics are needed. Both are deterministic.
 
-The module is long (about 450 lines) for one reason: a Taichi kernel is a method of the
+The module is long (about 470 lines) for one reason: a Taichi kernel is a method of the
 data-oriented object that owns the fields it touches, so the kernels that add discs, step,
 and read back live with the Simulation that owns every field. The physics is in forces.py and
 laws.py, the neighbour search in grid.py, the error messages in errors.py.
