@@ -231,3 +231,53 @@ def test_the_phase_profile_steps_as_advance_does(make_sim, mode):
     a, b = snaps
     assert a.step == b.step == 200 and len(a.contacts) > 1000
     assert np.array_equal(a.position, b.position) and np.array_equal(a.contacts.delta_t, b.contacts.delta_t)
+
+
+def test_the_stability_stop_fires_again_after_a_caught_error(make_sim):
+    """The stop is for every disc above C = 0.30 at every step, not for a new running maximum:
+    a caller that catches the error and steps on is stopped again."""
+    cfg = config(rotation=True, material=dict(gamma_t=260.0))
+    sim = make_sim(cfg)
+    r = 0.02
+    sim.add_disc((0.0, r - 2 * M * G / K), r)
+    sim.add_disc((0.0, 3 * r - 2 * M * G / K - M * G / K), r)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for _ in range(2):
+            with pytest.raises(tp.StabilityError, match=r"disc 0 .*C = 0\.3\d"):
+                sim.advance(100)
+
+
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+def test_a_disc_that_becomes_nan_stops_the_run_at_that_step(make_sim, mode):
+    """Finiteness is checked by the corrector at every step (not only at a rebuild, which a NaN
+    disc never triggers): the run stops naming the disc, at that step (serial) or at the next
+    read-back of the error record, every 256 steps (parallel)."""
+    sim = make_sim(config(numerics=dict(kernel_mode=mode)))
+    sim.add_disc((0.0, 0.5), 0.02)
+    sim.add_disc((0.3, 0.5), 0.02)
+    sim.advance(10)
+    gear = sim.discs.gear.to_numpy()
+    gear[1, 2, 1] = np.nan  # its acceleration: the next prediction makes the position NaN
+    sim.discs.gear.from_numpy(gear)
+    with pytest.raises(tp.SimulationError, match=r"disc 1 at t = .*: its position is no longer finite") as err:
+        sim.advance(1000)
+    step = int(str(err.value).split("(step ")[1].split(")")[0])
+    assert step == 11 if mode == "serial" else 11 <= step <= 10 + 256
+
+
+def test_gravity_must_be_finite(make_sim):
+    sim = make_sim(config())
+    for bad in ((0.0, float("nan")), (float("inf"), -9.81)):
+        with pytest.raises(ValueError, match="gravity: must be finite"):
+            sim.gravity = bad
+    with pytest.raises(ValueError, match="gravity: must be a pair"):
+        sim.gravity = 9.81
+    assert sim.gravity == (0.0, -9.81)
+
+
+def test_f32_is_refused_with_the_reason():
+    from taichi_pile.engine import runtime
+
+    with pytest.raises(ValueError, match="precision: must be 'f64'"):
+        runtime.init(precision="f32")

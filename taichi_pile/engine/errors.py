@@ -35,11 +35,13 @@ class ErrorRecord:
         self.code = ti.field(ti.i32, shape=())
         self.disc = ti.field(ti.i32, shape=())
         self.value = ti.field(ti.f64, shape=())
+        self.claims = ti.field(ti.i32, shape=())  # errors seen since the last clear
 
     @ti.func
     def record(self, code, disc, value):
-        """Keep (code, disc, value) unless an earlier error is kept already."""
-        if self.code[None] == ERR_NONE:  # keep the first error
+        """Keep (code, disc, value) unless an earlier error is kept already. The first thread
+        to claim the record writes all three, so disc and value always belong together."""
+        if ti.atomic_add(self.claims[None], 1) == 0:
             self.code[None] = code
             self.disc[None] = disc
             self.value[None] = value
@@ -49,6 +51,7 @@ class ErrorRecord:
 
     def clear(self) -> None:
         self.code[None] = ERR_NONE
+        self.claims[None] = 0
 
 
 def kernel_error(code: int, disc: int, value: float, *, where: str, n_static: int, dt: float,
@@ -76,6 +79,7 @@ def kernel_error(code: int, disc: int, value: float, *, where: str, n_static: in
     if code == ERR_NON_FINITE:
         return SimulationError(
             f"disc {disc} {where}: its position is no longer finite (y = {value}); the "
-            f"integration blew up: lower dt"
+            f"integration blew up: lower dt, or check the materials (stiffness, damping) and the "
+            f"discs' initial state"
         )
     return SimulationError(f"unknown kernel error {code} for disc {disc} {where}")

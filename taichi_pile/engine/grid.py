@@ -23,6 +23,12 @@ import taichi as ti
 from .errors import ERR_NEIGHBOUR_OVERFLOW, ERR_NON_FINITE
 
 
+@ti.func
+def _finite(x):
+    """False for NaN and for a disc that ran away (|x| >= 1e30 m)."""
+    return ti.abs(x[0]) < 1e30 and ti.abs(x[1]) < 1e30
+
+
 @ti.data_oriented
 class NeighbourGrid:
     def __init__(self, capacity: int, max_neighbours: int, skin: float, errors, full: bool = False):
@@ -70,12 +76,13 @@ class NeighbourGrid:
             self.r_max[None] = 0.0
         for i in range(m):
             x = discs.position(i)
-            if not (ti.abs(x[0]) < 1e30 and ti.abs(x[1]) < 1e30):  # NaN or runaway
+            if _finite(x):
+                ti.atomic_min(self.lo[None][0], x[0])
+                ti.atomic_min(self.lo[None][1], x[1])
+                ti.atomic_max(self.hi[None][0], x[0])
+                ti.atomic_max(self.hi[None][1], x[1])
+            else:  # the corrector records it; here it only must not break the grid
                 self.errors.record(ERR_NON_FINITE, i, x[1])
-            ti.atomic_min(self.lo[None][0], x[0])
-            ti.atomic_min(self.lo[None][1], x[1])
-            ti.atomic_max(self.hi[None][0], x[0])
-            ti.atomic_max(self.hi[None][1], x[1])
             ti.atomic_max(self.r_max[None], discs.radius[i])
         if self.rebuild_requested[None]:
             cell = 2.0 * self.r_max[None] + self.skin[None]
@@ -97,7 +104,9 @@ class NeighbourGrid:
             self.cell_count[c] = 0
         for i in range(m):
             rel = (discs.position(i) - self.lo[None]) / self.cell_size[None]
-            cxy = ti.Vector([ti.cast(ti.floor(rel[0]), ti.i32), ti.cast(ti.floor(rel[1]), ti.i32)])
+            cxy = ti.Vector([0, 0])  # a NaN or runaway disc: any cell in range, it meets no one
+            if _finite(discs.position(i)):
+                cxy = ti.Vector([ti.cast(ti.floor(rel[0]), ti.i32), ti.cast(ti.floor(rel[1]), ti.i32)])
             self.cell_xy[i] = cxy
             b = self._bucket_of(cxy[0], cxy[1])
             self.bucket[i] = b

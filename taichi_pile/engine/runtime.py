@@ -16,15 +16,17 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
     """Initialise Taichi once for this process and return the arch really used.
 
     arch: "cpu", "cuda", "gpu" (any GPU, falls back to the CPU), "vulkan", "metal".
-    precision: "f64" (the default, needed on the CPU: f32 cannot hold a 1e-9 m step at 1 m)
-    or "f32". threads: CPU threads (default: all cores). Calling it again with the same
+    precision: "f64", the only one: every field and every local of the engine is float64, since
+    f32 cannot hold a 1e-9 m step at 1 m (the parameter stays so that a script says what it
+    needs). threads: CPU threads (default: all cores). Calling it again with the same
     arguments does nothing; with different ones it raises, since re-initialising Taichi
     invalidates every field of every Simulation.
     """
     if arch not in _ARCHES:
         raise ValueError(f"arch: must be one of {', '.join(_ARCHES)}; got {arch!r}")
-    if precision not in ("f64", "f32"):
-        raise ValueError(f"precision: must be 'f64' or 'f32'; got {precision!r}")
+    if precision != "f64":
+        raise ValueError(f"precision: must be 'f64' (f32 cannot resolve a disc's step: 1e-9 m at "
+                         f"1 m needs 1e-9 relative, f32 has 6e-8); got {precision!r}")
     if _state["initialised"] and _state["provisional"] and (arch, precision) != (_state["requested"], _state["precision"]):
         _reset()  # only the renderer ran, and it keeps no fields: safe to start again
     if _state["initialised"]:
@@ -38,7 +40,7 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
 
     kwargs = dict(
         arch=getattr(ti, arch),
-        default_fp=ti.f64 if precision == "f64" else ti.f32,
+        default_fp=ti.f64,
         default_ip=ti.i32,
         debug=debug,
         log_level=ti.WARN,

@@ -18,6 +18,7 @@ laws.py, the neighbour search in grid.py, the error messages in errors.py.
 """
 
 
+import math
 import warnings
 
 import numpy as np
@@ -28,7 +29,7 @@ from ..io.snapshot import Contacts, Snapshot
 from ..laws import C_REFUSE, C_WARN
 from . import runtime
 from .contacts import ContactTable
-from .errors import (ERR_STABILITY, CapacityError, ErrorRecord, SimulationError, StabilityError,
+from .errors import (ERR_NON_FINITE, ERR_STABILITY, CapacityError, ErrorRecord, SimulationError, StabilityError,
                      kernel_error)
 from .forces import DISC, FLOOR, ContactForces, Materials
 from .grid import NeighbourGrid
@@ -111,6 +112,7 @@ class Simulation:
         for b, i in self.table.count:
             self.table.count[b, i] = 0
         self.errors.code[None] = 0
+        self.errors.claims[None] = 0
         self.forces.max_overlap[None] = 0.0
         self.forces.max_overlap_ratio[None] = 0.0
         self._max_c[None] = 0.0
@@ -125,8 +127,13 @@ class Simulation:
 
     @gravity.setter
     def gravity(self, value) -> None:
-        gx, gy = value
-        self._gravity[None] = (float(gx), float(gy))
+        try:
+            gx, gy = (float(v) for v in value)
+        except (TypeError, ValueError):
+            raise ValueError(f"gravity: must be a pair of numbers (gx, gy), got {value!r}") from None
+        if not (math.isfinite(gx) and math.isfinite(gy)):
+            raise ValueError(f"gravity: must be finite, got ({gx}, {gy})")
+        self._gravity[None] = (gx, gy)
 
     @property
     def dt(self) -> float:
@@ -240,8 +247,11 @@ class Simulation:
                 old = ti.atomic_max(self._max_c[None], c_i)
                 if c_i > old:
                     self._max_c_disc[None] = i
-                if c_i > C_REFUSE:
-                    self.errors.record(ERR_STABILITY, i, c_i)
+            if c_i > C_REFUSE:  # every disc above the limit stops the run, not only a new maximum
+                self.errors.record(ERR_STABILITY, i, c_i)
+            x = self.discs.position(i)
+            if not (ti.abs(x[0]) < 1e30 and ti.abs(x[1]) < 1e30):  # NaN or runaway: every step
+                self.errors.record(ERR_NON_FINITE, i, x[1])
 
     @ti.func
     def _step(self, n):
