@@ -81,11 +81,19 @@ def test_contact_history_survives_neighbour_rebuilds(make_sim):
     r0 = record(before)
     assert {(0, 2), (1, 2)} <= set(r0) and all(s for _, s in r0.values())
     assert min(abs(r0[(0, 2)][0]), abs(r0[(1, 2)][0])) > 1e-8  # delta_t is loaded
+    # a disc flying away at the left edge of the grid's box shifts every cell boundary by a
+    # whole cell over the rebuilds, so the order of disc 0's list changes (the records are
+    # keyed by partner, not by list position: they must not care)
+    sim.add_disc((-1.0, 2.0), 0.01, velocity=(-15.0, 0.0))
     builds = sim.neighbour_builds
+    orders = set()
     for _ in range(300):
         sim.rebuild_neighbours()
+        count = int(sim.grid.n_neighbours.to_numpy()[0])
+        orders.add(tuple(sim.grid.neighbours.to_numpy()[0, :count]))
         sim.advance(1)
     assert sim.neighbour_builds >= builds + 300
+    assert {frozenset(o) for o in orders} == {frozenset({1, 2})} and len(orders) == 2  # (1, 2) and (2, 1)
     r1 = record(sim.snapshot().contacts)
     assert set(r1) == set(r0)
     for key, (d0, _) in r0.items():
