@@ -266,3 +266,19 @@ def test_static_spring_force_carries_the_full_cap(make_sim):
     assert c.tangential_force[0] == pytest.approx(-(K * c.delta_t[0] + gamma_t * v_t), rel=1e-6, abs=1e-9)
     assert K * abs(c.delta_t[0]) == pytest.approx(M * G * math.sin(th), rel=1e-3)
     assert abs(c.tangential_force[0]) <= 0.5 * c.normal_force[0]
+
+
+@pytest.mark.parametrize("top_mass, bottom_mass", [(0.05, 0.2), (0.2, 0.05)])
+def test_paper_gamma_t_uses_the_smaller_mass_of_the_pair(make_sim, top_mass, bottom_mass):
+    """MODEL.md section 4: gamma_t = 2 sqrt(m k_t) with m the smaller of the two masses
+    (141.42 N s/m for 0.05 kg, not 282.84 for 0.2 kg), whichever disc is the lighter. Measured
+    from the tangential force of a contact that starts static with a small sliding speed:
+    F_t = -(k_t delta_t + gamma_t v_t), delta_t = v_t dt in its first evaluation, which the
+    new disc's initial r2 carries (no gravity, no floor contact, no normal motion)."""
+    dt, k_t, v, r = 1e-5, 1e5, 0.004, 0.02
+    sim = make_sim(config(gravity=(0.0, 0.0)))
+    sim.add_disc((0.0, 1.0), r, mass=bottom_mass)
+    sim.add_disc((0.0, 1.0 + 2 * r - 1e-3), r, mass=top_mass, velocity=(v, 0.0))  # v_t = -v < eps
+    acc_x = 2.0 * sim.discs.gear.to_numpy()[1, 2, 0] / dt**2
+    gamma_t = -acc_x * top_mass / v - k_t * dt
+    assert gamma_t == pytest.approx(141.42, abs=0.01)
