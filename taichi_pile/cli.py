@@ -89,7 +89,7 @@ def cmd_run(args) -> int:
     d = cfg.deposition
     print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
           f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
-    run = tp.deposit(cfg, out=out, progress=not args.quiet)
+    run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from)
     return _report(tp, run, cfg, args)
 
 
@@ -228,6 +228,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-movie", action="store_true", help="do not write the movie")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--resume", metavar="RUN_DIR", help="go on with an interrupted run from its latest checkpoint")
+    r.add_argument("--start-from", metavar="RUN_DIR",
+                   help="drop this run's discs onto the final pile of a complete run (layered deposits)")
     r.set_defaults(func=cmd_run)
 
     m = sub.add_parser("movie", help="render one run, or several side by side, into a movie (.mp4 or .gif)")

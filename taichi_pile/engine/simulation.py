@@ -28,7 +28,7 @@ from ..config import Config, warn_worst_case
 from ..io.snapshot import Contacts, Snapshot
 from ..laws import C_REFUSE, C_WARN
 from . import runtime
-from .contacts import ContactTable
+from .contacts import DYNAMIC, STATIC, ContactTable
 from .errors import (ERR_NON_FINITE, ERR_STABILITY, CapacityError, ErrorRecord, SimulationError, StabilityError,
                      kernel_error)
 from .forces import DISC, FLOOR, ContactForces, Materials
@@ -204,6 +204,40 @@ class Simulation:
             self.placement.add(start, arrays)
             self._check()
         return np.arange(start, start + count)
+
+    def restore_contacts(self, contacts) -> None:
+        """Give the discs the contact records of a snapshot (tp.Contacts: owner i, partner j,
+        static, delta_t, forces), e.g. a pile's final state loaded with add_discs, so that its
+        static springs go on loaded. What a snapshot does not store starts at 0: the
+        previous-step v_t (it only feeds the sign-reversal test of a dynamic contact at the
+        first step) and the elastic-plastic rolling spring."""
+        i = np.asarray(contacts.i, dtype=np.int32)
+        if len(i) == 0:
+            return
+        if i.min() < 0 or i.max() >= self.n_discs:
+            raise ValueError(f"contacts: owners must be discs of this world (0..{self.n_discs - 1})")
+        counts = np.bincount(i, minlength=self.n_discs)
+        if counts.max() > self.table.max_contacts:
+            raise CapacityError(f"contacts: disc {int(counts.argmax())} has {int(counts.max())} records, more "
+                                f"than numerics.max_contacts = {self.table.max_contacts}")
+        f64 = np.float64
+        self._kernel_restore_contacts(
+            i, np.asarray(contacts.j, dtype=np.int32),
+            np.where(np.asarray(contacts.static), STATIC, DYNAMIC).astype(np.int32),
+            np.asarray(contacts.delta_t, dtype=f64), np.asarray(contacts.normal_force, dtype=f64),
+            np.asarray(contacts.tangential_force, dtype=f64), np.asarray(contacts.overlap, dtype=f64))
+
+    @ti.kernel
+    def _kernel_restore_contacts(self, owner: ti.types.ndarray(), partner: ti.types.ndarray(),
+                                 mode: ti.types.ndarray(), delta_t: ti.types.ndarray(),
+                                 f_n: ti.types.ndarray(), f_t: ti.types.ndarray(), overlap: ti.types.ndarray()):
+        p = self.table.parity[None]
+        ti.loop_config(serialize=True)  # slots in the snapshot's order
+        for k in range(owner.shape[0]):
+            i = owner[k]
+            q = self.table.count[p, i]
+            self.table.write(p, i, q, partner[k], mode[k], delta_t[k], 0.0, 0.0, f_n[k], f_t[k], overlap[k])
+            self.table.count[p, i] = q + 1
 
     # ---- the phases --------------------------------------------------------------------------
     @ti.func

@@ -71,7 +71,7 @@ class Periodic:
 
 
 def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", progress: bool = True,
-            simulation=None, resume: bool = False) -> Run:
+            simulation=None, resume: bool = False, start_from: str | Path | None = None) -> Run:
     """Run the deposition of cfg and return the Run written to `out`.
 
     out must not hold a run already. progress: a progress bar on stderr (simulated time, discs
@@ -80,17 +80,33 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     The returned Run is the same object tp.load_run(out) gives.
     resume: go on with the interrupted run in `out` from its latest checkpoint (cfg may be
     None, else it must be the run's configuration; `simulation` is not used).
+    start_from: a complete run directory whose final pile (float64, with its contact
+    records) is the start of this run: cfg's discs are dropped onto it, their ids and drop
+    order following the pile's (a layered deposit: fine onto coarse, one material onto
+    another); the frames and the analysis of the new run show both layers.
     """
     from ..engine.simulation import Simulation
 
     if resume:
         return _resume(cfg, Path(out), progress)
     cfg = cfg if cfg is not None else Config()
-    sim = simulation if simulation is not None else Simulation(cfg)
-    if sim.n_discs or sim.capacity < cfg.deposition.n_discs or sim.cfg != cfg:
-        raise RunError("simulation: must be empty, hold n_discs discs and run this cfg "
-                       "(pass simulation.reset(cfg))")
-    writer = RunWriter(out, manifest=_manifest(cfg, sim))
+    if start_from is not None:
+        if simulation is not None:
+            raise RunError("simulation: cannot be given with start_from (the world holds the old pile)")
+        pile = Run(start_from).final  # a missing or incomplete run raises, naming it
+        sim = Simulation(cfg, capacity=pile.n_discs + cfg.deposition.n_discs)
+        sim.add_discs(pile.position, pile.radius, velocities=pile.velocity, masses=pile.mass,
+                      omegas=pile.omega if cfg.rotation else None, angles=pile.angle)
+        sim.restore_contacts(pile.contacts)
+    else:
+        sim = simulation if simulation is not None else Simulation(cfg)
+        if sim.n_discs or sim.capacity < cfg.deposition.n_discs or sim.cfg != cfg:
+            raise RunError("simulation: must be empty, hold n_discs discs and run this cfg "
+                           "(pass simulation.reset(cfg))")
+    manifest = _manifest(cfg, sim)
+    if start_from is not None:
+        manifest["start_from"] = {"run": str(start_from), "discs": int(pile.n_discs)}
+    writer = RunWriter(out, manifest=manifest)
     _Deposition(cfg, sim, writer, progress).run()
     return Run(out)
 

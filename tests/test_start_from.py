@@ -1,0 +1,47 @@
+"""A pile as the start of the next run: tp.deposit(cfg, start_from=RUN_DIR) drops new discs
+onto the final pile of a complete run; the old discs keep their ids and their contact history."""
+
+import numpy as np
+import pytest
+
+import taichi_pile as tp
+from conftest import config
+
+
+@pytest.fixture(scope="module")
+def layered(tmp_path_factory):
+    root = tmp_path_factory.mktemp("layers")
+    coarse = config(deposition={"n_discs": 25, "drop_point": [0.0, 0.4], "interval": 0.05,
+                                "diameters": {"distribution": "mono", "value": 0.04}})
+    base = tp.deposit(coarse, out=root / "coarse", progress=False)
+    fine = config(deposition={"n_discs": 6, "drop_point": [0.0, 0.5], "interval": 0.05,
+                              "diameters": {"distribution": "mono", "value": 0.016}},
+                  material={"mu_s": 0.3, "mu_d": 0.2})
+    top = tp.deposit(fine, out=root / "fine", progress=False, start_from=base.path)
+    return base, top
+
+
+def test_the_old_pile_starts_the_new_run_with_its_ids_and_history(layered):
+    base, top = layered
+    old, first = base.final, top.snapshots[0]
+    n = old.n_discs
+    assert first.time == 0.0 and np.array_equal(first.position[:n].astype(np.float32),
+                                                old.position.astype(np.float32))
+    assert list(first.order[:n]) == list(range(n))
+    key = lambda c: {(a, b): (d, s) for a, b, d, s in zip(c.i, c.j, c.delta_t, c.static)}
+    before, after = key(old.contacts), key(first.contacts)
+    assert len(before) >= 8 and set(after) == set(before)
+    for k, (d, s) in before.items():  # display frames are float32
+        assert after[k][1] == s and after[k][0] == pytest.approx(d, rel=1e-6, abs=1e-12)
+    assert top.manifest["start_from"]["discs"] == n
+
+
+def test_the_new_discs_land_on_the_old_pile(layered):
+    base, top = layered
+    n = base.final.n_discs
+    f = top.final
+    assert top.summary["settled"] and f.n_discs == n + 6
+    first_new = n  # its contacts name old discs: it rests on the coarse pile
+    c = f.contacts
+    partners = set(c.i[c.j == first_new].tolist()) | set(c.j[c.i == first_new].tolist())
+    assert any(0 <= p < n for p in partners), partners
