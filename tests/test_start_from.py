@@ -11,9 +11,10 @@ from conftest import config
 @pytest.fixture(scope="module")
 def layered(tmp_path_factory):
     root = tmp_path_factory.mktemp("layers")
-    coarse = config(deposition={"n_discs": 25, "drop_point": [0.0, 0.4], "interval": 0.05,
-                                "diameters": {"distribution": "mono", "value": 0.04}})
+    coarse = config(deposition={"n_discs": 30, "drop_point": [0.0, 0.6], "interval": 0.05, "jitter": 0.02,
+                                "diameters": {"distribution": "uniform", "min": 0.03, "max": 0.05}})
     base = tp.deposit(coarse, out=root / "coarse", progress=False)
+    assert base.summary["stopped_early"] is None and base.final.n_discs == 30
     fine = config(deposition={"n_discs": 6, "drop_point": [0.0, 0.5], "interval": 0.05,
                               "diameters": {"distribution": "mono", "value": 0.016}},
                   material={"mu_s": 0.3, "mu_d": 0.2})
