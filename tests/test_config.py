@@ -1,7 +1,5 @@
 """Configuration: defaults, TOML round trip, nested updates, validation, derived values."""
 
-import math
-
 import pytest
 
 import taichi_pile as tp

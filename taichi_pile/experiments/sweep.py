@@ -52,8 +52,9 @@ from typing import Any
 
 from ..analysis import SCHEMA, analyze_run, result_columns
 from ..analysis import aggregate  # noqa: F401 - re-exported: sweeps are summarised with it
-from ..config import Config, ConfigError, StabilityWarning, read_toml
+from ..config import Config, ConfigError, StabilityWarning
 from ..io.atomic import write_json_atomic, write_text_atomic
+from ..io.toml import read_toml
 from ..io.rundir import load_run
 from ..viz.figures import plot_angle_vs
 

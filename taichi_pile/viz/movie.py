@@ -12,15 +12,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from ..io.atomic import publish, temporary_next_to
 from ..io.rundir import Run
-from ..io.snapshot import Snapshot
 from ..progress import ProgressBar
 from .camera import MovieError, View
 from .colours import check_colour_by
