@@ -20,7 +20,8 @@ class RunError(ValueError):
 class Contacts:
     """The live contacts of a snapshot, one row each.
 
-    i, j: disc indices (j = -1 for the floor); normal_force (N, >= 0 when clipped) and
+    i, j: disc indices (j = -1 for the floor, j = -2 - w for wall w of Snapshot.walls);
+    normal_force (N, >= 0 when clipped) and
     tangential_force (N, along t = (-n_y, n_x) with n from j to i); overlap delta_n (m);
     static: True for a static (sticking) contact; delta_t: the static tangential displacement (m).
     """
@@ -49,6 +50,10 @@ class Snapshot:
 
     position, velocity, force: (N, 2); angle, omega, radius, mass: (N,); order: (N,) drop order
     (0 first). force is the total contact force on each disc (gravity not included).
+    frozen: (N,) True for a glued disc (it never moves and takes part in contacts).
+    walls: (W, 4) every wall segment where it is at this time, (a_x, a_y, b_x, b_y), in the
+    simulation's wall order (contact j = -2 - w is wall w); wall_active: (W,) False once a
+    wall has been removed (an opened gate). floor: whether the floor y = 0 is there.
     """
 
     time: float
@@ -62,6 +67,17 @@ class Snapshot:
     force: np.ndarray
     contacts: Contacts = field(default_factory=Contacts.empty)
     step: int = 0
+    frozen: np.ndarray | None = None
+    walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    wall_active: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    floor: bool = True
+
+    def __post_init__(self) -> None:
+        if self.frozen is None:
+            self.frozen = np.zeros(len(self.radius), dtype=bool)
+        self.walls = np.asarray(self.walls, dtype=float).reshape(-1, 4)
+        self.wall_active = np.asarray(self.wall_active, dtype=bool).reshape(-1)
+        self.floor = bool(self.floor)
 
     @property
     def n_discs(self) -> int:
@@ -76,9 +92,10 @@ class Snapshot:
     def to_npz(self, path: str | Path, precision: str = "f64") -> None:
         """Write one compressed frame atomically; precision "f32" for display frames."""
         fdt = np.float32 if precision == "f32" else np.float64
-        arrays: dict[str, Any] = {"time": np.float64(self.time), "step": np.int64(self.step)}
+        arrays: dict[str, Any] = {"time": np.float64(self.time), "step": np.int64(self.step),
+                                  "floor": np.bool_(self.floor)}
         for f in fields(self):
-            if f.name in ("time", "step", "contacts"):
+            if f.name in ("time", "step", "contacts", "floor"):
                 continue
             a = np.asarray(getattr(self, f.name))
             arrays[f.name] = a.astype(fdt) if a.dtype.kind == "f" else a
@@ -93,8 +110,11 @@ class Snapshot:
         try:
             with np.load(path) as data:
                 contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
-                kw = {f.name: data[f.name] for f in fields(cls) if f.name not in ("time", "step", "contacts")}
-                return cls(time=float(data["time"]), step=int(data["step"]), contacts=contacts, **kw)
+                # frames written before walls existed have no frozen/walls/floor: the defaults
+                kw = {f.name: data[f.name] for f in fields(cls)
+                      if f.name not in ("time", "step", "contacts", "floor") and f.name in data}
+                floor = bool(data["floor"]) if "floor" in data else True
+                return cls(time=float(data["time"]), step=int(data["step"]), contacts=contacts, floor=floor, **kw)
         except FileNotFoundError:
             raise RunError(f"{path}: frame file is missing") from None
         except (OSError, KeyError, ValueError, EOFError) as exc:
