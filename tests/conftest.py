@@ -25,19 +25,20 @@ def _sim_pool():
 @pytest.fixture
 def make_sim(_sim_pool):
     """make_sim(cfg, capacity=8): an empty Simulation for cfg, reusing compiled kernels."""
+    return lambda cfg=None, capacity=8: pooled_sim(_sim_pool, cfg, capacity)
 
-    def make(cfg=None, capacity=8):
-        cfg = cfg if cfg is not None else tp.Config()
-        key = tuple(structure(cfg, capacity).items())
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            if key in _sim_pool:
-                return _sim_pool[key].reset(cfg)
-            sim = tp.Simulation(cfg, capacity=capacity)
-            _sim_pool[key] = sim
-            return sim
 
-    return make
+def pooled_sim(pool, cfg=None, capacity=8):
+    """An empty Simulation for cfg from `pool` (reset, not recompiled), or a new one put there."""
+    cfg = cfg if cfg is not None else tp.Config()
+    key = tuple(structure(cfg, capacity).items())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if key in pool:
+            return pool[key].reset(cfg)
+        sim = tp.Simulation(cfg, capacity=capacity)
+        pool[key] = sim
+        return sim
 
 
 def config(**changes):

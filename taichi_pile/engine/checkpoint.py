@@ -49,7 +49,7 @@ class CheckpointError(RunError):
 def _parts(sim) -> dict[str, Any]:
     """The objects whose Taichi fields make up a Simulation's state, by the prefix of their names."""
     return {"sim": sim, "discs": sim.discs, "grid": sim.grid, "table": sim.table,
-            "materials": sim.materials, "forces": sim.forces, "errors": sim.errors}
+            "materials": sim.materials, "forces": sim.forces, "errors": sim.errors, "walls": sim.walls}
 
 
 def _fields(sim) -> dict[str, Field]:
@@ -143,4 +143,5 @@ def restore(sim, arrays: dict[str, np.ndarray], path: Path) -> None:
             raise CheckpointError(f"{path}: field {name} has shape {a.shape}, this engine's is "
                                   f"{f.to_numpy().shape}")
         f.from_numpy(a)
-    sim.discs.count = int(sim.discs.n[None])  # the host's count of the restored discs
+    sim.discs.count = int(sim.discs.n[None])  # the host's counts of the restored discs and walls
+    sim.walls.count = int(sim.walls.n[None])

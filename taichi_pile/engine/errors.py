@@ -15,6 +15,7 @@ ERR_NEIGHBOUR_OVERFLOW = 1
 ERR_CONTACT_OVERFLOW = 2
 ERR_STABILITY = 3
 ERR_NON_FINITE = 4
+ERR_WALL_OVERFLOW = 5
 
 
 class SimulationError(RuntimeError):
@@ -75,6 +76,12 @@ def kernel_error(code: int, disc: int, value: float, *, where: str, n_static: in
         return CapacityError(
             f"disc {disc} {where}: it has {int(value)} contacts to record but its "
             f"contact-history table holds {max_contacts}; set numerics.max_contacts higher"
+        )
+    if code == ERR_WALL_OVERFLOW:
+        return CapacityError(
+            f"disc {disc} {where}: {int(value)} wall segments lie within its radius plus the "
+            f"skin, more than the {value - 1:.0f} a disc can list; use fewer, longer segments "
+            f"(a drum of fewer sides) or a smaller numerics.skin"
         )
     if code == ERR_NON_FINITE:
         return SimulationError(

@@ -8,7 +8,10 @@ dynamic Coulomb friction mu_d F_n, switched by the epsilon-criterion and by sign
 Or, per material, the Coulomb-limited history spring of LAMMPS gran/hooke/history; and with
 rotation a rolling resistance, a constant directional torque or the elastic-plastic
 spring-dashpot of Ai et al. (2011). The laws are stated in docs/laws.md.
-The floor is a material of its own (index FLOOR); disc-disc contacts use index DISC.
+The floor is a material of its own (index FLOOR); disc-disc contacts use index DISC; each
+distinct wall material has an index from FIRST_WALL_MATERIAL on. A wall is met like the floor
+(infinite mass, the disc's own mass in the laws) at the closest point of its segment, and so is
+a glued disc by its partners (engine/state.py: its contact mass is "infinite").
 """
 
 
@@ -21,6 +24,8 @@ from .errors import ERR_CONTACT_OVERFLOW
 
 DISC = 0
 FLOOR = 1
+FIRST_WALL_MATERIAL = 2
+N_MATERIALS = 16  # the disc's, the floor's and up to 14 distinct wall materials
 
 # the formulas of laws.py, compiled as Taichi funcs (one home for each, shared with the checks)
 _reduced_mass = ti.func(laws.reduced_mass)
@@ -44,19 +49,19 @@ class Materials:
     """Run-time material parameters (fields, so that a change needs no recompilation)."""
 
     def __init__(self):
-        f64 = ti.f64
-        self.k_n = ti.field(f64, shape=2)
-        self.k_t = ti.field(f64, shape=2)
-        self.zeta = ti.field(f64, shape=2)
-        self.mu_s = ti.field(f64, shape=2)
-        self.mu_d = ti.field(f64, shape=2)
-        self.eps = ti.field(f64, shape=2)
-        self.gamma_t = ti.field(f64, shape=2)  # < 0: "paper", 2 sqrt(m_small k_t)
-        self.clip = ti.field(ti.i32, shape=2)
-        self.law = ti.field(ti.i32, shape=2)  # index in laws.TANGENTIAL_LAWS
-        self.rolling = ti.field(ti.i32, shape=2)  # index in laws.ROLLING_LAWS
-        self.mu_r = ti.field(f64, shape=2)
-        self.eta_r = ti.field(f64, shape=2)
+        f64, m = ti.f64, N_MATERIALS
+        self.k_n = ti.field(f64, shape=m)
+        self.k_t = ti.field(f64, shape=m)
+        self.zeta = ti.field(f64, shape=m)
+        self.mu_s = ti.field(f64, shape=m)
+        self.mu_d = ti.field(f64, shape=m)
+        self.eps = ti.field(f64, shape=m)
+        self.gamma_t = ti.field(f64, shape=m)  # < 0: "paper", 2 sqrt(m_small k_t)
+        self.clip = ti.field(ti.i32, shape=m)
+        self.law = ti.field(ti.i32, shape=m)  # index in laws.TANGENTIAL_LAWS
+        self.rolling = ti.field(ti.i32, shape=m)  # index in laws.ROLLING_LAWS
+        self.mu_r = ti.field(f64, shape=m)
+        self.eta_r = ti.field(f64, shape=m)
 
     def set(self, index: int, mat: Material) -> None:
         self.k_n[index] = mat.k_n
@@ -193,6 +198,7 @@ class ContactForces:
         self.full_lists = full_lists
         self.max_overlap = ti.field(ti.f64, shape=())
         self.max_overlap_ratio = ti.field(ti.f64, shape=())  # overlap / smaller radius
+        self.floor = ti.field(ti.i32, shape=())  # 1: the floor y = 0 is there (domain.floor)
 
     @ti.func
     def pair(self, p, n, delta_n, v_rel, m_i, m_j, spin, is_new, mode_old, delta_old, vt_prev, dt):
@@ -249,14 +255,16 @@ class ContactForces:
         return f, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n, torque_r, slope_r
 
     @ti.func
-    def evaluate(self, i, discs: ti.template(), grid: ti.template(), table: ti.template(), errors: ti.template(), dt):
-        """Forces of disc i's contacts at the predicted state; writes i's new records."""
+    def evaluate(self, i, discs: ti.template(), grid: ti.template(), walls: ti.template(), table: ti.template(),
+                 errors: ti.template(), dt):
+        """Forces of disc i's contacts at the predicted state (the floor, the walls, the
+        discs, in that order); writes i's new records."""
         old = table.parity[None]
         new = 1 - old
         x_i = discs.position(i)
         v_i = discs.velocity(i, dt)
         r_i = discs.radius[i]
-        m_i = discs.mass[i]
+        m_i = discs.contact_mass[i]
         w_i = 0.0
         if ti.static(self.rotation):
             w_i = discs.omega(i, dt)
@@ -269,7 +277,7 @@ class ContactForces:
         deepest_ratio = 0.0
         # the floor y = 0
         delta_f = r_i - x_i[1]
-        if delta_f > 0.0:
+        if delta_f > 0.0 and self.floor[None]:
             roll = ti.Vector([0.0, 0.0, 0.0])
             if ti.static(self.rotation):
                 roll = ti.Vector([w_i, r_i, _rolling_inertia(discs.inertia[i], m_i, r_i)])
@@ -286,6 +294,28 @@ class ContactForces:
             slot += 1
             deepest = delta_f
             deepest_ratio = delta_f / r_i
+        # the walls near i (engine/walls.py), each like the floor; wall w's key is -2 - w
+        if walls.n[None] > 0:
+            for k in range(walls.n_near[i]):
+                w = walls.near[i, k]
+                delta_w, n_w, p_w = walls.contact(w, x_i, r_i)
+                if delta_w > 0.0:
+                    roll = ti.Vector([0.0, 0.0, 0.0])
+                    if ti.static(self.rotation):
+                        roll = ti.Vector([w_i, r_i, _rolling_inertia(discs.inertia[i], m_i, r_i)])
+                    f, f_t, static, gamma_t, gamma_n, torque_r, slope_r = self._contact(
+                        walls.material[w], i, -2 - w, n_w, delta_w, v_i - walls.velocity_at(w, p_w), m_i,
+                        m_i, r_i * w_i, roll, old, new, slot, table, dt, True)
+                    f_i += f
+                    tau_i += -r_i * f_t
+                    rate_i += static * self._stability_rate(gamma_t, gamma_n, m_i)
+                    if ti.static(self.rotation):
+                        tau_i += torque_r
+                        rate_i += slope_r / discs.inertia[i]
+                    n_static_i += static
+                    slot += 1
+                    deepest = ti.max(deepest, delta_w)
+                    deepest_ratio = ti.max(deepest_ratio, delta_w / r_i)
         # the pairs of the neighbour list: (i, j > i), or every j with full lists
         for q in range(grid.count(i)):
             j = grid.neighbour(i, q)
@@ -299,7 +329,7 @@ class ContactForces:
             if dist2 < reach * reach:
                 dist = ti.sqrt(dist2)
                 n = d / dist
-                m_a, m_b = discs.mass[a], discs.mass[b]
+                m_a, m_b = discs.contact_mass[a], discs.contact_mass[b]
                 w_a, w_b = 0.0, 0.0
                 roll = ti.Vector([0.0, 0.0, 0.0])
                 if ti.static(self.rotation):

@@ -17,17 +17,21 @@ import numpy as np
 import taichi as ti
 
 from .forces import DISC, FLOOR
+from .state import INFINITE_MASS
 
 # a disc added overlapping a partner (or the floor) by more than this fraction of the smaller
 # radius starts with a large repulsive force: say so
 DEEP_OVERLAP = 0.05
 
 
-def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, rotation: bool) -> dict:
-    """The new discs' arrays as float64, checked; a bad one raises ValueError naming it.
+def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, rotation: bool,
+                frozen=None) -> dict:
+    """The new discs' arrays as float64 (frozen as int32), checked; a bad one raises ValueError
+    naming it.
 
     positions (N, 2), radii (N,), velocities (N, 2) or None (at rest), masses (N,) or None
-    (mass_of(radius), the configured rule), omegas and angles (N,) or None (0).
+    (mass_of(radius), the configured rule), omegas and angles (N,) or None (0), frozen (N,)
+    bool or None (none glued).
     """
     pos = np.asarray(positions, dtype=np.float64)
     if pos.ndim != 2 or pos.shape[1] != 2:
@@ -62,6 +66,16 @@ def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, r
         "omegas": checked("omegas", column("omegas", omegas, (n,), 0.0)),
         "angles": checked("angles", column("angles", angles, (n,), 0.0)),
     }
+    glued = np.zeros(n, dtype=bool) if frozen is None else np.asarray(frozen)
+    if glued.shape != (n,) or glued.dtype != bool:
+        raise ValueError(f"frozen: must be an array of N = {n} booleans like positions, got "
+                         f"{glued.dtype} of shape {glued.shape}")
+    moving = np.flatnonzero(glued & ((arrays["velocities"] != 0).any(axis=1) | (arrays["omegas"] != 0)))
+    if len(moving):
+        k = int(moving[0])
+        raise ValueError(f"velocities[{k}]: disc {k} is frozen (glued) and cannot move; give it no "
+                         f"velocity or spin")
+    arrays["frozen"] = glued.astype(np.int32)
     if not rotation and np.any(arrays["omegas"] != 0):
         k = int(np.flatnonzero(arrays["omegas"])[0])
         raise ValueError(f"omegas[{k}]: rotation is off (config rotation = false), so a disc "
@@ -73,8 +87,8 @@ def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, r
 class DiscPlacement:
     """Stores new discs and sets their initial r2; owns only its scratch fields."""
 
-    def __init__(self, capacity: int, discs, grid, table, forces, params, rotation: bool):
-        self.discs, self.grid, self.table, self.forces = discs, grid, table, forces
+    def __init__(self, capacity: int, discs, grid, walls, table, forces, params, rotation: bool):
+        self.discs, self.grid, self.walls, self.table, self.forces = discs, grid, walls, table, forces
         self.params = params  # the Simulation: its _dt and _gravity fields
         self.rotation = rotation
         self.force = ti.Vector.field(2, ti.f64, shape=capacity)  # initial contact force
@@ -84,7 +98,7 @@ class DiscPlacement:
 
     def add(self, start: int, a: dict) -> None:
         self._kernel_store(start, a["positions"], a["velocities"], a["radii"], a["masses"],
-                           a["angles"], a["omegas"])
+                           a["angles"], a["omegas"], a["frozen"])
         self.discs.count = start + len(a["radii"])  # with d.n, set by _kernel_store
         self._kernel_initial_forces(start, a["velocities"], a["omegas"])
         ratio = float(self.deepest[None])
@@ -97,7 +111,7 @@ class DiscPlacement:
     @ti.kernel
     def _kernel_store(self, start: ti.i32, pos: ti.types.ndarray(), vel: ti.types.ndarray(),
                       radius: ti.types.ndarray(), mass: ti.types.ndarray(), phi: ti.types.ndarray(),
-                      omega: ti.types.ndarray()):
+                      omega: ti.types.ndarray(), frozen: ti.types.ndarray()):
         dt = self.params._dt[None]
         d = self.discs
         count = pos.shape[0]
@@ -105,6 +119,8 @@ class DiscPlacement:
             i = start + k
             d.radius[i] = radius[k]
             d.mass[i] = mass[k]
+            d.frozen[i] = frozen[k]
+            d.contact_mass[i] = INFINITE_MASS if frozen[k] else mass[k]
             d.inertia[i] = 0.5 * mass[k] * radius[k] * radius[k]
             g = ti.Matrix.zero(ti.f64, 5, 2)
             g[0, 0], g[0, 1] = pos[k, 0], pos[k, 1]
@@ -123,20 +139,31 @@ class DiscPlacement:
         d = self.discs
         n = d.n[None]
         self.grid.rebuild_requested[None] = 1
-        self.grid.build(n, d)
+        self.params._phase_build(n)
         self.deepest[None] = 0.0
-        for i in range(start, n):  # the floor first
+        walls = self.walls
+        for i in range(start, n):  # the floor first, then the walls, as in a force evaluation
             k = i - start
-            r, m = d.radius[i], d.mass[i]
+            r, m = d.radius[i], d.contact_mass[i]
             f = ti.Vector([0.0, 0.0])
             tau = 0.0
-            y = d.position(i)[1]
-            if r - y > 0.0:
-                v = ti.Vector([vel[k, 0], vel[k, 1]])
-                fc, ft = self._new_contact_force(FLOOR, r - y, ti.Vector([0.0, 1.0]), v, m, m, r * omega[k], dt)
+            x = d.position(i)
+            v = ti.Vector([vel[k, 0], vel[k, 1]])
+            if r - x[1] > 0.0 and self.forces.floor[None]:
+                fc, ft = self._new_contact_force(FLOOR, r - x[1], ti.Vector([0.0, 1.0]), v, m, m, r * omega[k], dt)
                 f += fc
                 tau += -r * ft
-                self._note_overlap(i, (r - y) / r)
+                self._note_overlap(i, (r - x[1]) / r)
+            if walls.n[None] > 0:
+                for q in range(walls.n_near[i]):
+                    w = walls.near[i, q]
+                    delta_w, n_w, p_w = walls.contact(w, x, r)
+                    if delta_w > 0.0:
+                        fc, ft = self._new_contact_force(walls.material[w], delta_w, n_w, v - walls.velocity_at(w, p_w),
+                                                         m, m, r * omega[k], dt)
+                        f += fc
+                        tau += -r * ft
+                        self._note_overlap(i, delta_w / r)
             self.force[i] = f
             self.torque[i] = tau
         ti.loop_config(serialize=True)  # each new disc sums its partners by increasing index
@@ -152,12 +179,15 @@ class DiscPlacement:
                         v_b = ti.Vector([vel[k, 0], vel[k, 1]])
                         w_a = d.omega(a, dt) * d.radius[a] if ti.static(self.rotation) else 0.0
                         fc, ft = self._new_contact_force(DISC, reach - dist, dab / dist, v_b - d.velocity(a, dt),
-                                                         d.mass[b], d.mass[a], d.radius[b] * omega[k] + w_a, dt)
+                                                         d.contact_mass[b], d.contact_mass[a],
+                                                         d.radius[b] * omega[k] + w_a, dt)
                         self.force[b] += fc
                         self.torque[b] += -d.radius[b] * ft
                         self._note_overlap(b, (reach - dist) / ti.min(d.radius[a], d.radius[b]))
         g = self.params._gravity[None]
         for i in range(start, n):
+            if d.frozen[i]:
+                continue
             acc = g + self.force[i] / d.mass[i]
             d.gear[i][2, 0] = 0.5 * dt * dt * acc[0]
             d.gear[i][2, 1] = 0.5 * dt * dt * acc[1]

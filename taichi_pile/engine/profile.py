@@ -24,7 +24,7 @@ class PhaseProfiler:
         """Advance 1 + `steps` steps: one untimed (the kernels compile at their first call),
         then `steps` timed; seconds per phase, and the neighbour rebuilds among them."""
         sim = self.sim
-        phases = dict(zip(PHASES, (sim._phase_predict, self._build, sim._phase_forces, sim._phase_correct)))
+        phases = dict(zip(PHASES, (sim._phase_predict, sim._phase_build, sim._phase_forces, sim._phase_correct)))
         for phase in phases.values():
             self._kernel_phase(phase)
         self._kernel_flip()
@@ -44,10 +44,6 @@ class PhaseProfiler:
         sim._check()
         return {"steps": int(steps), "seconds": seconds, "rebuilds": sim.neighbour_builds - builds}
 
-    @ti.func
-    def _build(self, n):
-        self.sim.grid.build(n, self.sim.discs)
-
     @ti.kernel
     def _kernel_phase(self, phase: ti.template()):
         n = self.sim.discs.n[None]
@@ -61,3 +57,4 @@ class PhaseProfiler:
     @ti.kernel
     def _kernel_flip(self):
         self.sim.table.parity[None] = 1 - self.sim.table.parity[None]
+        self.sim._clock[None] += 1  # as at the end of Simulation._step

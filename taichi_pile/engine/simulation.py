@@ -31,27 +31,31 @@ from . import runtime
 from .contacts import DYNAMIC, STATIC, ContactTable
 from .errors import (ERR_NON_FINITE, ERR_STABILITY, CapacityError, ErrorRecord, SimulationError, StabilityError,
                      kernel_error)
-from .forces import DISC, FLOOR, ContactForces, Materials
+from .forces import DISC, FIRST_WALL_MATERIAL, FLOOR, N_MATERIALS, ContactForces, Materials
 from .grid import NeighbourGrid
 from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predict
 from .placement import DiscPlacement, disc_arrays
 from .state import DiscState
+from .walls import WallSet, check_segment
 
 __all__ = ["Simulation", "SimulationError", "StabilityError", "CapacityError"]
 
 
 @ti.data_oriented
 class Simulation:
-    """A world of discs on the floor y = 0 with the configured materials.
+    """A world of discs on the floor y = 0 (unless domain.floor = false) and between the
+    configured walls, with the configured materials.
 
-    capacity: the most discs this world can hold (default cfg.deposition.n_discs).
+    capacity: the most discs this world can hold (default cfg.deposition.n_discs plus the
+    glued discs of the container's rough bed, which the world starts with, indices 0..G-1).
     """
 
     def __init__(self, cfg: Config | None = None, capacity: int | None = None):
         cfg = cfg if cfg is not None else Config()
         self.arch = runtime.ensure_init(cfg.arch)
         warn_worst_case(cfg)
-        self.capacity = int(capacity if capacity is not None else cfg.deposition.n_discs)
+        glued = _glued(cfg)
+        self.capacity = int(capacity if capacity is not None else cfg.deposition.n_discs + len(glued[1]))
         if self.capacity < 1:
             raise ValueError(f"capacity: must be >= 1, got {capacity}")
         if GEAR_VALUES[cfg.integrator] != 5:  # the state below holds the 5 values of gear5
@@ -69,6 +73,9 @@ class Simulation:
         full = mode == "parallel"  # per-disc force sums: deterministic, no atomics
         self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors, full)
         self.table = ContactTable(self.capacity, num.max_contacts)
+        self.walls = WallSet(self.capacity, self.errors)
+        self._wall_materials: list = []  # the distinct wall materials, from FIRST_WALL_MATERIAL on
+        self._clock = ti.field(ti.i64, shape=())  # the kernels' copy of the step count
         self.materials = Materials()
         self.forces = ContactForces(self.materials, cfg.rotation, full_lists=full)
         self._dt = ti.field(ti.f64, shape=())
@@ -77,9 +84,10 @@ class Simulation:
         self._max_c = ti.field(ti.f64, shape=())
         self._max_c_disc = ti.field(ti.i32, shape=())
         self._touching = ti.field(ti.i32, shape=self.capacity)  # scratch of all_at_rest
-        self.placement = DiscPlacement(self.capacity, self.discs, self.grid, self.table, self.forces,
+        self.placement = DiscPlacement(self.capacity, self.discs, self.grid, self.walls, self.table, self.forces,
                                        self, cfg.rotation)
         self._set_parameters(cfg)
+        self._add_configured_boundaries(cfg)
 
     def _set_parameters(self, cfg: Config) -> None:
         self.cfg = cfg
@@ -89,6 +97,16 @@ class Simulation:
         self.materials.set(DISC, cfg.material)
         self.materials.set(FLOOR, cfg.floor_material)
         self.grid.skin[None] = cfg.numerics.skin
+        self.forces.floor[None] = int(_domain(cfg).floor)
+
+    def _add_configured_boundaries(self, cfg: Config) -> None:
+        """The walls of cfg (cfg.walls, then the container's) and the rough bed's glued discs."""
+        for k, wall in enumerate(getattr(cfg, "all_walls", ())):
+            self.add_wall(wall.a, wall.b, material=wall.material.resolve(cfg.material), velocity=wall.velocity,
+                          centre=wall.centre, omega=wall.omega, remove_at=wall.remove_at, key=f"walls[{k}]")
+        positions, radii = _glued(cfg)
+        if len(radii):
+            self.add_discs(positions, radii, frozen=np.ones(len(radii), dtype=bool))
 
     def reset(self, cfg: Config | None = None) -> "Simulation":
         """Empty the world and take the run-time values of cfg (materials, dt, gravity, skin,
@@ -103,6 +121,9 @@ class Simulation:
         self._warned_c = False
         self._kernel_clear()
         self.discs.count = 0
+        self.walls.clear()
+        self._wall_materials = []
+        self._add_configured_boundaries(cfg)
         return self
 
     @ti.kernel
@@ -118,6 +139,7 @@ class Simulation:
         self._max_c[None] = 0.0
         self.grid.rebuild_requested[None] = 0
         self.grid.builds[None] = 0
+        self._clock[None] = 0
 
     # ---- run-time parameters ---------------------------------------------------------------
     @property
@@ -170,6 +192,50 @@ class Simulation:
     def neighbour_builds(self) -> int:
         return int(self.grid.builds[None])
 
+    # ---- walls -------------------------------------------------------------------------------
+    def add_wall(self, a, b, material=None, velocity=(0.0, 0.0), centre=(0.0, 0.0), omega: float = 0.0,
+                 remove_at: float = math.inf, key: str = "wall") -> int:
+        """Add a wall segment from a to b (m) and return its index w (its contacts' partner key
+        is -2 - w). material: a tp.Material (default the discs' material); the wall moves
+        rigidly from now on, translating at `velocity` (m/s) and turning at `omega` (rad/s,
+        counter-clockwise) about `centre` (which moves with it); it is gone from t = remove_at
+        (s) on. engine/walls.py states the motion exactly."""
+        a, b = check_segment(a, b, key)
+        velocity = _pair(velocity, f"{key}.velocity")
+        centre = _pair(centre, f"{key}.centre")
+        for name, v in (("omega", omega), ("remove_at", remove_at)):
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or math.isnan(v) or (name == "omega" and math.isinf(v)):
+                raise ValueError(f"{key}.{name}: must be a finite number{' or inf' if name == 'remove_at' else ''}, got {v!r}")
+        w = self.walls.add(a, b, self._material_index(material, key), velocity, centre, float(omega),
+                           float(remove_at), self.time)
+        self.grid.rebuild_requested[None] = 1  # the discs' wall lists must include it
+        return w
+
+    def _material_index(self, material, key: str) -> int:
+        mat = self.cfg.material if material is None else material
+        if not hasattr(mat, "k_n") or not hasattr(mat, "validate"):
+            raise ValueError(f"{key}.material: must be a tp.Material, got {material!r}")
+        mat.validate(f"{key}.material")
+        if mat not in self._wall_materials:
+            if FIRST_WALL_MATERIAL + len(self._wall_materials) >= N_MATERIALS:
+                raise ValueError(f"{key}.material: at most {N_MATERIALS - FIRST_WALL_MATERIAL} distinct "
+                                 f"wall materials in one world")
+            self._wall_materials.append(mat)
+            self.materials.set(FIRST_WALL_MATERIAL + len(self._wall_materials) - 1, mat)
+        return FIRST_WALL_MATERIAL + self._wall_materials.index(mat)
+
+    @property
+    def n_walls(self) -> int:
+        return self.walls.count
+
+    def wall_segments(self) -> np.ndarray:
+        """(W, 4): every wall's end points now, (a_x, a_y, b_x, b_y), in the order added."""
+        return self.walls.segments()
+
+    def wall_active(self) -> np.ndarray:
+        """(W,): True for the walls still there (not yet removed)."""
+        return self.walls.present()
+
     # ---- adding discs ----------------------------------------------------------------------
     def add_disc(self, position, radius: float, velocity=(0.0, 0.0), omega: float = 0.0,
                  mass: float | None = None, angle: float = 0.0) -> int:
@@ -184,15 +250,18 @@ class Simulation:
                              masses=None if mass is None else [mass], angles=[angle])
         return int(ids[0])
 
-    def add_discs(self, positions, radii, velocities=None, masses=None, omegas=None, angles=None) -> np.ndarray:
+    def add_discs(self, positions, radii, velocities=None, masses=None, omegas=None, angles=None,
+                  frozen=None) -> np.ndarray:
         """Add N discs from arrays in one pass and return their indices (stable ids, in order).
 
         positions (N, 2) m, radii (N,) m; velocities (N, 2) m/s (default at rest), masses (N,)
-        kg (default the configured rule), omegas (N,) rad/s and angles (N,) rad (default 0).
+        kg (default the configured rule), omegas (N,) rad/s and angles (N,) rad (default 0);
+        frozen (N,) bool: glued discs, which never move (at rest, they must be given no
+        velocity) and meet others as if of infinite mass (default none).
         The same state, bit for bit, as N calls of add_disc (engine/placement.py), in O(N).
         """
         arrays = disc_arrays(positions, radii, velocities, masses, omegas, angles,
-                             self.cfg.deposition.mass_of, self.rotation)
+                             self.cfg.deposition.mass_of, self.rotation, frozen)
         start, count = self.n_discs, len(arrays["radii"])
         if start + count > self.capacity:
             raise CapacityError(
@@ -243,6 +312,8 @@ class Simulation:
     @ti.func
     def _phase_predict(self, n):
         half_skin2 = 0.25 * self.grid.skin[None] ** 2
+        # the walls to the time of the predicted state (a moving one may request a rebuild)
+        self.walls.move(ti.cast(self._clock[None] + 1, ti.f64) * self._dt[None], half_skin2, self.grid.rebuild_requested)
         for i in range(n):
             g = gear_predict(self.discs.gear[i])
             self.discs.gear[i] = g
@@ -261,7 +332,7 @@ class Simulation:
             self.discs.stability_rate[i] = 0.0
             self.discs.n_static[i] = 0
         for i in range(n):
-            self.forces.evaluate(i, self.discs, self.grid, self.table, self.errors, dt)
+            self.forces.evaluate(i, self.discs, self.grid, self.walls, self.table, self.errors, dt)
 
     @ti.func
     def _phase_correct(self, n):
@@ -270,6 +341,8 @@ class Simulation:
         c = ti.Vector([self._coef[0], self._coef[1], self._coef[2], self._coef[3], self._coef[4]])
         g = self._gravity[None]
         for i in range(n):
+            if self.discs.frozen[i]:  # glued: stays where it is, at rest
+                continue
             m = self.discs.mass[i]
             acc = g + self.discs.force[i] / m
             self.discs.gear[i] = gear_correct(self.discs.gear[i], half_dt2 * acc, c)
@@ -288,11 +361,18 @@ class Simulation:
                 self.errors.record(ERR_NON_FINITE, i, x[1])
 
     @ti.func
+    def _phase_build(self, n):
+        """The neighbour and wall lists, when a rebuild is requested (grid.build clears it)."""
+        self.walls.build(n, self.grid.rebuild_requested[None], self.discs, self.grid.skin[None])
+        self.grid.build(n, self.discs)
+
+    @ti.func
     def _step(self, n):
         self._phase_predict(n)
-        self.grid.build(n, self.discs)
+        self._phase_build(n)
         self._phase_forces(n)
         self._phase_correct(n)
+        self._clock[None] += 1
 
     @ti.kernel
     def _kernel_steps_serial(self, steps: ti.i32) -> ti.i32:
@@ -315,7 +395,7 @@ class Simulation:
     @ti.kernel
     def _kernel_rebuild(self):
         self.grid.rebuild_requested[None] = 1
-        self.grid.build(self.discs.n[None], self.discs)
+        self._phase_build(self.discs.n[None])
 
     # ---- stepping ----------------------------------------------------------------------------
     def advance(self, steps: int) -> None:
@@ -399,6 +479,9 @@ class Simulation:
             step=self._steps,
             order=np.arange(n, dtype=np.int32),
             contacts=Contacts(**c),
+            walls=self.wall_segments(),
+            wall_active=self.wall_active(),
+            floor=bool(self.forces.floor[None]),
             **d,
         )
 
@@ -477,7 +560,7 @@ class Simulation:
             if ti.static(self.rotation):
                 w = self.discs.omega(i, dt)
                 e += 0.5 * self.discs.inertia[i] * w * w
-            if e >= energy_limit or self._touching[i] == 0:
+            if (e >= energy_limit or self._touching[i] == 0) and self.discs.frozen[i] == 0:
                 moving += 1
         return 1 if moving == 0 else 0
 
@@ -498,6 +581,29 @@ class Simulation:
 
         return checkpoint.load(cls, path)
 
+
+
+def _domain(cfg: Config):
+    """cfg.domain (the floor on, x not periodic, when the configuration has none)."""
+    from types import SimpleNamespace
+
+    return getattr(cfg, "domain", SimpleNamespace(floor=True, periodic_x=0.0))
+
+
+def _glued(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """The positions (G, 2) and radii (G,) of the configured glued discs."""
+    positions, radii = getattr(cfg, "glued_discs", (np.zeros((0, 2)), np.zeros(0)))
+    return np.asarray(positions, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float).reshape(-1)
+
+
+def _pair(value, key: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{key}: must be a pair of numbers (x, y), got {value!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"{key}: must be finite, got ({x}, {y})")
+    return x, y
 
 
 def kernel_mode_for(cfg: Config, capacity: int, arch: str) -> str:

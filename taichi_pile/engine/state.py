@@ -16,6 +16,11 @@ import numpy as np
 import taichi as ti
 
 
+# the mass the contact laws use for a glued disc: reduced_mass(m, INFINITE_MASS) is m to the
+# last bit or so, and no product of two masses overflows
+INFINITE_MASS = 1e200
+
+
 @ti.data_oriented
 class DiscState:
     def __init__(self, capacity: int):
@@ -31,8 +36,13 @@ class DiscState:
         self.stability_rate = ti.field(f64)  # C_i / dt: sum over static contacts of gamma / m (section 6)
         self.n_static = ti.field(i32)
         self.x_build = ti.Vector.field(2, f64)  # position at the last neighbour-list build
+        # a glued disc never moves and takes part in contacts; the laws see it as of infinite
+        # mass (contact_mass = INFINITE_MASS), like a wall; everyone else's contact_mass is mass
+        self.frozen = ti.field(i32)
+        self.contact_mass = ti.field(f64)
         for f in (self.gear, self.gear_phi, self.radius, self.mass, self.inertia, self.force,
-                  self.torque, self.stability_rate, self.n_static, self.x_build):
+                  self.torque, self.stability_rate, self.n_static, self.x_build, self.frozen,
+                  self.contact_mass):
             ti.root.dense(ti.i, self.capacity).place(f)
         self.count = 0  # live discs: the one count, kept on the host (read on every event)
         self.n = ti.field(i32, shape=())  # the kernels' copy of count, written with it
@@ -61,4 +71,5 @@ class DiscState:
             "radius": self.radius.to_numpy()[:n],
             "mass": self.mass.to_numpy()[:n],
             "force": self.force.to_numpy()[:n],
+            "frozen": self.frozen.to_numpy()[:n].astype(bool),
         }
