@@ -13,12 +13,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from . import laws
+import numpy as np
+
+from . import geometry, laws
 from .io.toml import read_toml, write_toml
 from .laws import C_REFUSE, CLIPPED_MIN_RESTITUTION, MIN_STEPS_PER_COLLISION
 
@@ -82,6 +85,20 @@ def _vector2(key: str, value: Any) -> tuple[float, float]:
             or not all(_is_number(v) for v in value)):
         _fail(key, f"must be a pair of finite numbers (x, y), got {value!r}")
     return (float(value[0]), float(value[1]))
+
+
+def _point(key: str, value: Any) -> tuple[float, float]:
+    """A position: a pair of finite numbers within MAX_DISTANCE of the origin."""
+    p = _vector2(key, value)
+    if max(map(abs, p)) > MAX_DISTANCE:
+        _fail(key, f"each coordinate must lie within {MAX_DISTANCE:g} m of the origin, got {p}")
+    return p
+
+
+def _finite(key: str, value: Any) -> float:
+    if not _is_number(value):
+        _fail(key, f"must be a finite number, got {value!r}")
+    return float(value)
 
 
 def _one_of(key: str, value: Any, allowed: tuple) -> None:
@@ -172,6 +189,91 @@ FloorMaterial = dataclasses.make_dataclass(
     namespace={"resolve": _resolve, "__doc__": "The medium's own material: any field left unset "
                "(None) follows cfg.material.", "__module__": __name__},
 )
+
+
+def _check_material(key: str, material: Material, rotation: bool) -> None:
+    """A resolved material: its values, and rolling resistance only with rotation."""
+    material.validate(key)
+    if material.rolling != "none" and not rotation:
+        _fail(f"{key}.rolling", f"'{material.rolling}' acts on the discs' rotation: set rotation = true")
+
+
+# --------------------------------------------------------------------------------------------
+# Walls and the domain
+# --------------------------------------------------------------------------------------------
+
+# The shortest wall segment (m): a shorter one has no usable direction.
+MIN_SEGMENT = 1e-6
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A line segment from a to b (m) that discs touch, with its own material and a rigid motion.
+
+    material: every unset key follows cfg.material (as the floor's). The position of a point p0
+    of the wall at time t is c(t) + R(omega t) (p0 - centre), c(t) = centre + velocity t, R the
+    counter-clockwise rotation: velocity (m/s) moves it, omega (rad/s, counter-clockwise)
+    turns it about `centre` (a drum, a tilting box). The wall is present for t < remove_at (s)
+    and gone from then on (a gate, an orifice that opens); remove_at = inf (the default): for
+    good. remove_at must be > 0 (a wall removed at 0 would never be there).
+    """
+
+    a: tuple[float, float]
+    b: tuple[float, float]
+    material: FloorMaterial = field(default_factory=FloorMaterial)
+    velocity: tuple[float, float] = (0.0, 0.0)
+    centre: tuple[float, float] = (0.0, 0.0)
+    omega: float = 0.0
+    remove_at: float = math.inf
+
+    def validate(self, prefix: str, material: Material, rotation: bool) -> None:
+        a, b = _point(f"{prefix}.a", self.a), _point(f"{prefix}.b", self.b)
+        length = math.hypot(b[0] - a[0], b[1] - a[1])
+        if length < MIN_SEGMENT:
+            _fail(f"{prefix}.b", f"must lie at least {MIN_SEGMENT:g} m from a = {a} (a zero-length "
+                  f"segment has no direction), got {b}")
+        object.__setattr__(self, "a", a)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "velocity", _vector2(f"{prefix}.velocity", self.velocity))
+        object.__setattr__(self, "centre", _point(f"{prefix}.centre", self.centre))
+        object.__setattr__(self, "omega", _finite(f"{prefix}.omega", self.omega))
+        t = self.remove_at
+        if (not isinstance(t, (int, float)) or isinstance(t, bool) or math.isnan(t) or not t > 0):
+            _fail(f"{prefix}.remove_at", f"must be a time > 0 (s), or inf for a wall that stays, got {t!r}")
+        object.__setattr__(self, "remove_at", float(t))
+        if not isinstance(self.material, FloorMaterial):
+            _fail(f"{prefix}.material", f"must be a table of keys, got {self.material!r}")
+        _check_material(f"{prefix}.material", self.material.resolve(material), rotation)
+
+    @property
+    def segment(self) -> geometry.Segment:
+        return (self.a, self.b)
+
+
+# A periodic x needs room for this many cells of the grid (each the largest diameter + skin).
+PERIODIC_MIN_CELLS = 3
+
+
+@dataclass(frozen=True)
+class Domain:
+    """The world's boundary. floor: the floor y = 0 (turn it off for a container that holds the
+    discs by itself, e.g. a drum). periodic_x = L > 0: x is periodic with period L on [0, L),
+    a disc leaving at one side coming back at the other; L must hold at least
+    PERIODIC_MIN_CELLS = 3 grid cells (3 (largest diameter + numerics.skin)); 0: off."""
+
+    floor: bool = True
+    periodic_x: float = 0.0
+
+    def validate(self, largest: float, skin: float, prefix: str = "domain") -> None:
+        _is_bool(f"{prefix}.floor", self.floor)
+        _non_negative(f"{prefix}.periodic_x", self.periodic_x)
+        smallest = PERIODIC_MIN_CELLS * (largest + skin)
+        if 0 < self.periodic_x < smallest:
+            _fail(f"{prefix}.periodic_x", f"must be 0 (off) or at least {PERIODIC_MIN_CELLS} grid cells "
+                  f"({PERIODIC_MIN_CELLS} x (largest diameter {largest:g} + skin {skin:g}) = {smallest:g} m), "
+                  f"got {self.periodic_x!r}")
+        if self.periodic_x > 2 * MAX_DISTANCE:
+            _fail(f"{prefix}.periodic_x", f"must be at most {2 * MAX_DISTANCE:g} m, got {self.periodic_x!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -355,6 +457,166 @@ class Numerics:
 
 
 # --------------------------------------------------------------------------------------------
+# Containers
+# --------------------------------------------------------------------------------------------
+
+CONTAINER_KINDS = ("none", "box", "silo", "incline", "drum")
+# The drum polygon's number of sides, at least and at most.
+DRUM_SIDES = (6, 4096)
+
+
+@dataclass(frozen=True)
+class Container:
+    """A container built from wall segments (taichi_pile/geometry.py), all of `material`
+    (every unset key follows cfg.material), added after cfg.walls.
+
+    kind = "none" (the default): nothing.
+    "box": a floor of `width` (1.0 m) at height `bottom` (0.0: on the floor y = 0; then the
+    floor is the box's bottom and no floor segment is added, unless domain.floor is off),
+    centred at `x` (unset: the drop point's x), two side walls of `height` (1.0 m) up from
+    its ends and, with `lid` = true (false), a lid joining their tops; a box with a lid must
+    hold the drop point.
+    "silo": a box whose floor has an orifice of width `orifice` (0.1 m, narrower than the box)
+    centred at x, closed by a gate wall until `open_at` (inf: closed for good; 0: open from the
+    start, no gate); with the floor on, its `bottom` must lie above the floor y = 0.
+    "incline": one segment of `length` (2.0 m) at `angle` (30 deg, counter-clockwise from +x:
+    > 0 rises to the right; in (-90, 90)), centred at x, its lower end at height `bottom`; with
+    `rough` = true (false), a bed of touching glued discs of diameter `rough_diameter` (0.03 m)
+    on its upper side, each touching the line (cfg.glued_discs).
+    "drum": a regular polygon of `segments` (72) sides with its vertices on the circle of
+    `radius` (0.5 m) about `centre` (unset: the drop point), turning at `omega` (0.0 rad/s,
+    counter-clockwise); every side has centre = the drum's centre and that omega. The sides
+    lie at radius cos(pi / segments) from the centre (the wall is never outside the circle
+    and at most radius (1 - cos(pi / segments)) inside it: 9.5e-4 radius for 72 sides); that
+    inner radius must exceed the largest disc radius, the discs are released inside the drum
+    (the drop point, the largest radius and the jitter within the inner radius), and with the
+    floor on the drum must not reach below y = 0.
+    """
+
+    kind: str = "none"
+    x: float | None = None
+    bottom: float = 0.0
+    width: float = 1.0
+    height: float = 1.0
+    lid: bool = False
+    orifice: float = 0.1
+    open_at: float = math.inf
+    angle: float = 30.0
+    length: float = 2.0
+    rough: bool = False
+    rough_diameter: float = 0.03
+    radius: float = 0.5
+    centre: tuple[float, float] | None = None
+    segments: int = 72
+    omega: float = 0.0
+    material: FloorMaterial = field(default_factory=FloorMaterial)
+
+    def validate(self, material: Material, rotation: bool, deposition: Deposition, domain: Domain,
+                 prefix: str = "container") -> None:
+        _one_of(f"{prefix}.kind", self.kind, CONTAINER_KINDS)
+        if self.x is not None:
+            object.__setattr__(self, "x", _finite(f"{prefix}.x", self.x))
+            if abs(self.x) > MAX_DISTANCE:
+                _fail(f"{prefix}.x", f"must lie within {MAX_DISTANCE:g} m of the origin, got {self.x!r}")
+        object.__setattr__(self, "bottom", _finite(f"{prefix}.bottom", self.bottom))
+        if abs(self.bottom) > MAX_DISTANCE:
+            _fail(f"{prefix}.bottom", f"must lie within {MAX_DISTANCE:g} m of the origin, got {self.bottom!r}")
+        for name in ("width", "height", "orifice", "length", "rough_diameter", "radius"):
+            _positive(f"{prefix}.{name}", getattr(self, name))
+            if getattr(self, name) > 2 * MAX_DISTANCE:
+                _fail(f"{prefix}.{name}", f"must be at most {2 * MAX_DISTANCE:g} m, got {getattr(self, name)!r}")
+        _is_bool(f"{prefix}.lid", self.lid)
+        _is_bool(f"{prefix}.rough", self.rough)
+        t = self.open_at
+        if not isinstance(t, (int, float)) or isinstance(t, bool) or math.isnan(t) or t < 0:
+            _fail(f"{prefix}.open_at", f"must be a time >= 0 (s), or inf for a gate that stays, got {t!r}")
+        a = self.angle
+        if not _is_number(a) or not -90 < a < 90:
+            _fail(f"{prefix}.angle", f"must lie in (-90, 90) degrees, got {a!r}")
+        if self.centre is not None:
+            object.__setattr__(self, "centre", _point(f"{prefix}.centre", self.centre))
+        _integer(f"{prefix}.segments", self.segments, DRUM_SIDES[0])
+        if self.segments > DRUM_SIDES[1]:
+            _fail(f"{prefix}.segments", f"must be at most {DRUM_SIDES[1]}, got {self.segments!r}")
+        object.__setattr__(self, "omega", _finite(f"{prefix}.omega", self.omega))
+        if not isinstance(self.material, FloorMaterial):
+            _fail(f"{prefix}.material", f"must be a table of keys, got {self.material!r}")
+        _check_material(f"{prefix}.material", self.material.resolve(material), rotation)
+        self._check_shape(deposition, domain, prefix)
+
+    def _check_shape(self, dep: Deposition, domain: Domain, prefix: str) -> None:
+        r, (x0, y0) = dep.diameters.largest / 2, dep.drop_point
+        if self.kind in ("box", "silo", "incline") and domain.floor and self.bottom < 0:
+            _fail(f"{prefix}.bottom", f"must be >= 0 with the floor y = 0 on (domain.floor), got {self.bottom}")
+        if self.kind in ("box", "silo") and self.width <= 2 * r:
+            _fail(f"{prefix}.width", f"must exceed the largest disc diameter {2 * r:g} m, got {self.width}")
+        if self.kind == "silo":
+            if self.orifice >= self.width:
+                _fail(f"{prefix}.orifice", f"must be narrower than the box (container.width = "
+                      f"{self.width:g} m), got {self.orifice:g}")
+            if domain.floor and self.bottom <= 0:
+                _fail(f"{prefix}.bottom", "a silo's floor must lie above the floor y = 0 (its orifice "
+                      f"opens onto it), or turn domain.floor off; got {self.bottom}")
+        if self.kind in ("box", "silo") and self.lid:
+            x = self.centre_x(dep.drop_point)
+            inside = (abs(x0 - x) + r + dep.jitter < self.width / 2
+                      and self.bottom + r < y0 < self.bottom + self.height - r)
+            if not inside:
+                _fail("deposition.drop_point", f"{dep.drop_point} must lie inside the {self.kind} with a lid "
+                      f"(x in {x:g} +- {self.width / 2:g}, y in [{self.bottom:g}, {self.bottom + self.height:g}], "
+                      f"less the largest radius {r:g} and the jitter)")
+        if self.kind == "drum":
+            inner = geometry.drum_inner_radius(self.radius, self.segments)
+            if inner <= r:
+                _fail(f"{prefix}.radius", f"the drum's inner radius radius cos(pi / segments) = {inner:g} m "
+                      f"must exceed the largest disc radius {r:g} m, got radius {self.radius}")
+            cx, cy = self.drum_centre(dep.drop_point)
+            if domain.floor and cy - self.radius < 0:
+                _fail(f"{prefix}.radius", f"the drum (centre y = {cy:g} m, radius {self.radius:g} m) reaches "
+                      "below the floor y = 0: raise container.centre or turn domain.floor off")
+            if math.hypot(x0 - cx, y0 - cy) + r + dep.jitter >= inner:
+                _fail("deposition.drop_point", f"{dep.drop_point}: the discs must be released inside the drum "
+                      f"(centre {(cx, cy)}, inner radius {inner:g} m, less the largest radius {r:g} and the jitter)")
+
+    # ---- the shapes ----------------------------------------------------------------------
+    def centre_x(self, drop_point: tuple[float, float]) -> float:
+        return float(drop_point[0]) if self.x is None else self.x
+
+    def drum_centre(self, drop_point: tuple[float, float]) -> tuple[float, float]:
+        return tuple(map(float, drop_point)) if self.centre is None else self.centre
+
+    def incline_segment(self, drop_point: tuple[float, float]) -> geometry.Segment:
+        return geometry.incline(self.centre_x(drop_point), self.bottom, self.length, self.angle)
+
+    def wall_list(self, drop_point: tuple[float, float], floor: bool) -> tuple[Wall, ...]:
+        """The container's walls, of its material, for a run whose drop point and floor these are."""
+        x = self.centre_x(drop_point)
+        walls = []
+        if self.kind == "box":
+            walls = [Wall(a, b, self.material) for a, b in geometry.box(
+                x, self.bottom, self.width, self.height, self.lid, floor=not (floor and self.bottom == 0))]
+        elif self.kind == "silo":
+            segments, (a, b) = geometry.silo(x, self.bottom, self.width, self.height, self.orifice, self.lid)
+            walls = [Wall(p, q, self.material) for p, q in segments]
+            if self.open_at > 0:
+                walls.append(Wall(a, b, self.material, remove_at=float(self.open_at)))
+        elif self.kind == "incline":
+            a, b = self.incline_segment(drop_point)
+            walls = [Wall(a, b, self.material)]
+        elif self.kind == "drum":
+            c = self.drum_centre(drop_point)
+            walls = [Wall(a, b, self.material, centre=c, omega=self.omega)
+                     for a, b in geometry.drum(c, self.radius, self.segments)]
+        return tuple(walls)
+
+    def glued(self, drop_point: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The rough bed's discs: positions (G, 2), radii (G,); G = 0 unless a rough incline."""
+        if self.kind == "incline" and self.rough:
+            return geometry.rough_bed(self.incline_segment(drop_point), self.rough_diameter)
+        return np.zeros((0, 2)), np.zeros(0)
+
+
+# --------------------------------------------------------------------------------------------
 # The whole configuration
 # --------------------------------------------------------------------------------------------
 
@@ -375,13 +637,23 @@ class Config:
     deposition: Deposition = field(default_factory=Deposition)
     output: Output = field(default_factory=Output)
     numerics: Numerics = field(default_factory=Numerics)
+    walls: tuple[Wall, ...] = field(default=(), metadata={"items": Wall})
+    domain: Domain = field(default_factory=Domain)
+    container: Container = field(default_factory=Container)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gravity", _vector2("gravity", self.gravity))
         for name, section in (("material", Material), ("floor", FloorMaterial), ("deposition", Deposition),
-                              ("output", Output), ("numerics", Numerics)):
+                              ("output", Output), ("numerics", Numerics), ("domain", Domain),
+                              ("container", Container)):
             if not isinstance(getattr(self, name), section):
                 _fail(name, f"must be a table of keys, got {getattr(self, name)!r}")
+        if not isinstance(self.walls, (list, tuple)):
+            _fail("walls", f"must be a list of walls ([[walls]] tables), got {self.walls!r}")
+        object.__setattr__(self, "walls", tuple(self.walls))
+        for k, wall in enumerate(self.walls):
+            if not isinstance(wall, Wall):
+                _fail(f"walls[{k}]", f"must be a table of keys, got {wall!r}")
         self.material.validate("material")
         self.floor_material.validate("floor")
         _positive("dt", self.dt)
@@ -398,6 +670,11 @@ class Config:
         self.deposition.validate()
         self.output.validate()
         self.numerics.validate()
+        for k, wall in enumerate(self.walls):
+            wall.validate(f"walls[{k}]", self.material, self.rotation)
+        self.domain.validate(self.deposition.diameters.largest, self.numerics.skin)
+        self.container.validate(self.material, self.rotation, self.deposition, self.domain)
+        self._check_release_clear()
         self._check_periods()
         self._check_memory()
         check_time_step(self)
@@ -412,6 +689,24 @@ class Config:
             if value < self.dt:
                 _fail(key, f"must be at least one time step (dt = {self.dt:g} s), got {value!r}")
 
+    def _check_release_clear(self) -> None:
+        """A disc of the largest radius released at the drop point (with the jitter) touches no
+        wall and no glued disc at t = 0."""
+        dep = self.deposition
+        reach = dep.diameters.largest / 2 + dep.jitter
+        n_own = len(self.walls)
+        for w, wall in enumerate(self.all_walls):
+            if geometry.distance_to_segment(dep.drop_point, wall.segment) <= reach:
+                which = f"walls[{w}]" if w < n_own else f"the {self.container.kind}'s wall {w - n_own}"
+                _fail("deposition.drop_point", f"{dep.drop_point}: a disc of the largest radius released "
+                      f"there would touch {which} ({wall.a} to {wall.b})")
+        positions, radii = self.glued_discs
+        if len(radii):
+            gap = np.hypot(*(positions - np.asarray(dep.drop_point)).T) - radii
+            if gap.min() <= reach:
+                _fail("deposition.drop_point", f"{dep.drop_point}: a disc of the largest radius released "
+                      f"there would touch the glued disc at {tuple(positions[int(gap.argmin())])}")
+
     def _check_memory(self) -> None:
         per_disc = self.numerics.bytes_per_disc()
         need = self.deposition.n_discs * per_disc
@@ -425,6 +720,26 @@ class Config:
     @property
     def floor_material(self) -> Material:
         return self.floor.resolve(self.material)
+
+    @property
+    def all_walls(self) -> tuple[Wall, ...]:
+        """cfg.walls, then the container's segments (with the container's material), in that order."""
+        return self.walls + self.container.wall_list(self.deposition.drop_point, self.domain.floor)
+
+    @property
+    def glued_discs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The frozen discs of a rough bed: positions (G, 2) and radii (G,) in m; G may be 0."""
+        return self.container.glued(self.deposition.drop_point)
+
+    @property
+    def fixed_materials(self) -> tuple[Material, ...]:
+        """The distinct resolved materials of contacts with a partner of infinite mass other
+        than the floor: every wall's, and cfg.material when there are glued discs. The
+        time-step check (laws.time_step_report) treats each like the floor."""
+        found = [w.material.resolve(self.material) for w in self.all_walls]
+        if len(self.glued_discs[1]):
+            found.append(self.material)
+        return tuple(dict.fromkeys(found))
 
     # ---- updates -------------------------------------------------------------------------
     def replace(self, **changes: Any) -> "Config":
@@ -443,17 +758,40 @@ class Config:
         return Config.from_dict(data)
 
     def with_values(self, dotted: dict[str, Any]) -> "Config":
-        """A new Config from dotted keys, e.g. {"material.mu_s": 0.8} (the CLI's --set)."""
+        """A new Config from dotted keys, e.g. {"material.mu_s": 0.8} (the CLI's --set).
+
+        An item of a list is named by its index in brackets: {"walls[0].omega": 1.0},
+        {"walls[1].material.mu_s": 0.2}; the item must exist (walls are added as [[walls]]
+        tables, or by setting "walls" to a whole list).
+        """
         data = self.to_dict()
         for key, value in dotted.items():
             node, parts = data, key.split(".")
-            for depth, part in enumerate(parts[:-1]):
-                if not isinstance(node.get(part), dict):
-                    _fail(".".join(parts[: depth + 1]), "unknown section")
-                node = node[part]
-            if parts[-1] not in node:
-                _fail(key, f"unknown key; allowed here: {', '.join(node)}")
-            node[parts[-1]] = value
+            for depth, part in enumerate(parts):
+                path = ".".join(parts[: depth + 1])
+                name, index = _indexed(part)
+                last = depth == len(parts) - 1
+                if not isinstance(node, dict) or name not in node:
+                    allowed = f"; allowed here: {', '.join(node)}" if isinstance(node, dict) else ""
+                    _fail(path if index is None else path.rsplit("[", 1)[0],
+                          ("unknown key" if last and index is None else "unknown section") + allowed)
+                if index is None:
+                    if last:
+                        node[name] = value
+                    elif isinstance(node[name], list):
+                        _fail(path, f"is a list: name an item by its index, e.g. {path}[0].{parts[depth + 1]}")
+                    else:
+                        node = node[name]
+                    continue
+                items = node[name]
+                if not isinstance(items, list):
+                    _fail(path, f"{name} is not a list")
+                if index >= len(items):
+                    _fail(path, f"no such item: {name} has {len(items)}")
+                if last:
+                    items[index] = value
+                else:
+                    node = items[index]
         return Config.from_dict(data)
 
     # ---- dict / TOML ---------------------------------------------------------------------
@@ -475,7 +813,7 @@ class Config:
 
     def to_toml(self, path: str | Path | None = None) -> str:
         """The configuration as TOML text, also written (atomically) to `path` if given."""
-        return write_toml(self.to_dict(), path)
+        return write_toml(_without_none(self.to_dict()), path)
 
 
 # --------------------------------------------------------------------------------------------
@@ -522,6 +860,12 @@ def warn_worst_case(cfg: Config) -> laws.TimeStepReport:
 # --------------------------------------------------------------------------------------------
 
 
+def _indexed(part: str) -> tuple[str, int | None]:
+    """'walls[2]' -> ('walls', 2); 'mu_s' -> ('mu_s', None)."""
+    match = re.fullmatch(r"(\w+)\[(\d+)\]", part)
+    return (match[1], int(match[2])) if match else (part, None)
+
+
 def _to_dict(obj: Any) -> dict[str, Any]:
     out = {}
     for f in fields(obj):
@@ -529,10 +873,19 @@ def _to_dict(obj: Any) -> dict[str, Any]:
         if dataclasses.is_dataclass(v):
             out[f.name] = _to_dict(v)
         elif isinstance(v, tuple):
-            out[f.name] = list(v)
+            out[f.name] = [_to_dict(x) if dataclasses.is_dataclass(x) else x for x in v]
         else:
             out[f.name] = v
     return out
+
+
+def _without_none(data: Any) -> Any:
+    """TOML has no null: unset values are left out, also inside lists of tables ([[walls]])."""
+    if isinstance(data, dict):
+        return {k: _without_none(v) for k, v in data.items() if v is not None}
+    if isinstance(data, list):
+        return [_without_none(v) for v in data]
+    return data
 
 
 def _merge(target: dict, updates: dict, prefix: str) -> None:
@@ -554,10 +907,18 @@ def _from_dict(cls, data: Any, prefix: str):
     for key in data:
         if key not in known:
             _fail(f"{prefix}{key}", f"unknown key; allowed: {', '.join(known)}")
+    for key, f in known.items():
+        if key not in data and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            _fail(f"{prefix}{key}", "missing: this key has no default and must be given")
     kwargs = {}
     for key, value in data.items():
         default = known[key].default_factory() if known[key].default_factory is not dataclasses.MISSING else known[key].default
-        if dataclasses.is_dataclass(default):
+        items = known[key].metadata.get("items")
+        if items is not None:
+            if not isinstance(value, (list, tuple)):
+                _fail(f"{prefix}{key}", f"must be a list of tables ([[{key}]] in TOML), got {value!r}")
+            kwargs[key] = tuple(_from_dict(items, v, f"{prefix}{key}[{k}].") for k, v in enumerate(value))
+        elif dataclasses.is_dataclass(default):
             kwargs[key] = _from_dict(type(default), value, f"{prefix}{key}.")
         elif isinstance(default, tuple):
             if not isinstance(value, (list, tuple)):

@@ -174,22 +174,22 @@ def time_step_report(cfg) -> TimeStepReport:
     """Collision time and stability indices of a configuration's materials and sizes.
 
     Every single-contact combination of the smallest and the largest disc is checked, with
-    each other and with the floor; the worst case is the largest disc surrounded by as many of
-    the smallest as fit around it, all static.
+    each other and with the floor and every wall (cfg.fixed_materials: a wall, or a glued disc,
+    is a partner of infinite mass like the floor); the worst case is the largest disc
+    surrounded by as many of the smallest as fit around it, all static.
     """
     dep, dt, rot = cfg.deposition, cfg.dt, cfg.rotation
     r_small, r_big = dep.diameters.smallest / 2, dep.diameters.largest / 2
     m_small, m_big = dep.mass_of(r_small), dep.mass_of(r_big)
-    mat, flo = cfg.material, cfg.floor_material
+    mat, fixed = cfg.material, (cfg.floor_material, *cfg.fixed_materials)
     t_disc = math.pi * math.sqrt(m_small / 2 / mat.k_n)
-    t_floor = math.pi * math.sqrt(m_small / flo.k_n)
+    t_floor = min(math.pi * math.sqrt(m_small / f.k_n) for f in fixed)
     t_c = min(t_disc, t_floor)
     c_single = max(
         contact_stability_index(mat, m_small, m_small, rot, dt),
         contact_stability_index(mat, m_big, m_small, rot, dt),
         contact_stability_index(mat, m_small, m_big, rot, dt),
-        contact_stability_index(flo, m_small, None, rot, dt),
-        contact_stability_index(flo, m_big, None, rot, dt),
+        *(contact_stability_index(f, m, None, rot, dt) for f in fixed for m in (m_small, m_big)),
     )
     n_around = max(1, int(math.pi / math.asin(r_small / (r_big + r_small)) + 1e-9))
     c_worst = n_around * contact_stability_index(mat, m_big, m_small, rot, dt)
