@@ -4,9 +4,10 @@ This module imports no Taichi. Every value a user can set lives here, with the p
 the default (MODEL.md section 7). Validation happens when a Config is built, so a Config that
 exists is a Config that can run; the one error raised names the dotted key and what is allowed.
 The physics the checks use (damping from restitution, the stability index) is in laws.py;
-reading and writing TOML is in io/toml.py. The module is long (about 580 lines) because every
-key a user can set is here, each section a dataclass with its validation, so that the whole
-vocabulary of a configuration can be read in one file.
+reading and writing TOML is in io/toml.py; the shapes of containers are in geometry.py. The
+module is long (about 940 lines) because every key a user can set is here, each section a
+dataclass with its validation, so that the whole vocabulary of a configuration can be read in
+one file.
 """
 
 from __future__ import annotations
