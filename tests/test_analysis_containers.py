@@ -32,7 +32,7 @@ ORIFICE = Orifice(Y0, -0.02, 0.02)
 def silo_series(n_leave=200, per_second=100.0, t0=0.3, dt=0.05, t_end=None, v=0.5):
     """n_leave discs leave through the orifice at per_second, disc i crossing at t0 + i / per_second,
     each falling at speed v near the orifice; 50 stay in the silo; two frozen discs lie below the
-    floor; disc 0 bounces back above the floor after crossing; one disc starts below the floor."""
+    floor; disc 0 bounces back above the floor after crossing and falls again; one disc starts below the floor."""
     t_cross = t0 + np.arange(n_leave) / per_second
     t_end = t_cross[-1] + 0.5 if t_end is None else t_end
     frames = []
@@ -40,7 +40,8 @@ def silo_series(n_leave=200, per_second=100.0, t0=0.3, dt=0.05, t_end=None, v=0.
     x_leave = rng.uniform(-0.015, 0.015, n_leave)
     for t in np.arange(0.0, t_end + 1e-9, dt):
         y = Y0 - v * (t - t_cross)
-        y[0] = Y0 - v * (t - t_cross[0]) if t < t_cross[0] + 0.1 else Y0 + 0.01  # bounces back up
+        if t_cross[0] + 0.1 <= t < t_cross[0] + 0.3:
+            y[0] = Y0 + 0.01  # bounces back above the floor, then falls through again
         stay = np.stack([np.linspace(-0.05, 0.05, 50), np.full(50, 0.3)], axis=1)
         below = np.array([[-0.1, 0.05], [0.1, 0.05], [0.3, 0.0]])
         pos = np.concatenate([np.stack([x_leave, y], axis=1), stay, below])
@@ -146,7 +147,7 @@ def test_beverloo_refuses_fewer_than_three_widths():
 # ---- drum ---------------------------------------------------------------------------------------
 
 
-def tilted_heap(angle_deg, half_width=0.2, depth=0.06, seed=3):
+def tilted_heap(angle_deg, half_width=0.3, depth=0.06, seed=3):
     """Hexagonally packed discs (radius R) below the line y = tan(angle) x over |x| < half_width,
     down to `depth` below it, slightly jittered."""
     rng = np.random.default_rng(seed)
@@ -268,3 +269,40 @@ def test_analyze_drum_on_a_tilting_heap():
     assert v.size == expect and v.size > 20
     late = analyze_drum(frames, threshold=2.0, t_min=1.5)  # the start-up left out: no avalanche
     assert late.n_avalanches == 0 and len(late.series.times) == 15
+
+
+# ---- figures ------------------------------------------------------------------------------------
+
+
+def test_container_figures(tmp_path):
+    import imageio.v3 as iio
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from taichi_pile.viz.container_figures import (plot_beverloo, plot_discharge, plot_drum_angle,
+                                                   write_container_figures)
+
+    frames, _ = silo_series(n_leave=100)
+    d = discharge(frames, ORIFICE)
+    st = steady_rate(d)
+    ax = plot_discharge(d, st, rate=discharge_rate(d, 0.2))
+    assert isinstance(ax.figure.canvas, FigureCanvasAgg)
+    fitted = [ln for ln in ax.get_lines() if ln.get_label().startswith("steady")][0]
+    xs, ys = fitted.get_data()
+    assert (ys[1] - ys[0]) / (xs[1] - xs[0]) == pytest.approx(1.0, rel=0.01)  # 100 discs/s of 0.01 kg
+
+    W = C0 * (WIDTHS - K0 * D_DISC) ** 1.5
+    fit = fit_beverloo(WIDTHS, W, D_DISC, sigma=0.02 * W)
+    ax = plot_beverloo(fit)
+    curve = [ln for ln in ax.get_lines() if ln.get_label().startswith("C (D")][0]
+    cx, cy = curve.get_data()
+    assert np.allclose(cy, C0 * np.clip(cx - K0 * D_DISC, 0, None) ** 1.5, rtol=1e-3, atol=1e-9)
+
+    t, a = sawtooth(n_periods=4)
+    res = drum_statistics(AngleSeries(t, a, 0 * t, 0 * t), detect_avalanches(t, a))
+    ax = plot_drum_angle(res)
+    before = [ln for ln in ax.get_lines() if ln.get_label().startswith("before")][0]
+    assert len(before.get_xdata()) == 4 and np.allclose(before.get_ydata(), 35.0, atol=0.35)
+
+    files = write_container_figures(tmp_path, silo=[(d, st)], beverloo=fit, drum=res)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["drum_angle.png", "silo_beverloo.png", "silo_discharge_0.png"]
+    assert all(iio.imread(f).shape[2] in (3, 4) for f in files)
