@@ -183,7 +183,8 @@ def test_surface_angle_ignores_discs_in_flight_and_glued_discs():
 def sawtooth(period=1.0, rise_time=0.9, lo=30.0, hi=35.0, n_periods=10, dt=0.01, noise=0.1, seed=5):
     t = np.arange(0.0, n_periods * period + 0.5, dt)
     ph = np.mod(t, period)
-    a = np.where(ph < rise_time, lo + (hi - lo) * ph / rise_time, hi - (hi - lo) * (ph - rise_time) / (period - rise_time))
+    a = np.where(ph < rise_time, lo + (hi - lo) * ph / rise_time,
+                 hi - (hi - lo) * (ph - rise_time) / (period - rise_time))
     return t, a + noise * np.random.default_rng(seed).standard_normal(len(t))
 
 

@@ -14,12 +14,16 @@ make the pile), surface (the pile's surface), context (PileContext: the pile and
 found once per snapshot), repose (the angle of repose), packing (packing fraction, voids,
 hexagonal order), contacts (coordination, forces, orientations, the floor), events
 (rearrangements between frames), report (everything together, the schema, the table, the JSON).
-The figures of these numbers are in taichi_pile.viz.figures.
+Two modules measure containers: silo (the discharge through an orifice, its steady rate, the
+Beverloo fit) and drum (a rotating drum's free-surface angle, its avalanches, the flow regime).
+The figures of these numbers are in taichi_pile.viz.figures and taichi_pile.viz.container_figures.
 """
 
 from .contacts import (contact_angles, contact_modes, coordination, fabric_tensor, floor_pressure,
                        normal_force_distribution, orientation_distribution)
 from .context import PileContext
+from .drum import (REGIMES, AngleSeries, Avalanche, DrumAnalysis, SurfaceAngle, analyze_drum, detect_avalanches,
+                   drum_statistics, free_surface_angle, moved_discs, surface_angles)
 from .envelope import Surface, upper_envelope
 from .events import COUNTED_KINDS, EVENT_KINDS, Event, EventParams, detect_events, event_summary, merge_events
 from .packing import (Packing, hexagonal_order, packing, packing_fraction, psi6, void_histogram,
@@ -28,6 +32,8 @@ from .pile import components, contact_components, discs_apart_from_pile, near_pa
 from .repose import FlankFit, ReposeFit, angle_of_repose, fit_angle_of_repose, total_least_squares
 from .report import (FIELDS, SCHEMA, TABLE, Field, aggregate, analyze, analyze_run, format_table, result_columns,
                      write_analysis)
+from .silo import (STEADY_RANGE, BeverlooFit, DischargeRate, Orifice, SiloDischarge, SteadyRate, discharge,
+                   discharge_rate, fit_beverloo, steady_rate)
 from .surface import closed_profile, depth_below_surface, eroded_profile, opened_profile, surface
 
 _components = components  # the name tests/test_analysis.py has always used
