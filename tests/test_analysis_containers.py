@@ -142,6 +142,8 @@ def test_beverloo_refuses_fewer_than_three_widths():
         fit_beverloo([0.04, 0.06], [0.1, 0.2], D_DISC)
     with pytest.raises(ValueError, match="2 rates"):
         fit_beverloo([0.04, 0.06, 0.08], [0.1, 0.2], D_DISC)
+    with pytest.raises(ValueError, match="finite"):
+        fit_beverloo([0.04, 0.06, 0.08], [0.1, math.nan, 0.3], D_DISC)
 
 
 # ---- drum ---------------------------------------------------------------------------------------

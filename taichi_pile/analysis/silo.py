@@ -279,6 +279,9 @@ def fit_beverloo(widths, rates, d: float, sigma=None, k_range: tuple[float, floa
         raise ValueError(f"fit_beverloo: needs at least 3 orifice widths to fit C and k; got {len(D)}")
     if not d > 0:
         raise ValueError(f"fit_beverloo: the disc diameter d must be positive; got {d}")
+    if not (np.all(np.isfinite(D)) and np.all(np.isfinite(W))):
+        raise ValueError("fit_beverloo: every width and rate must be finite (a NaN steady rate: too few "
+                         "crossings in its window; leave that width out)")
     if sigma is not None:
         s = np.asarray(sigma, dtype=float).reshape(-1) * np.ones(len(D))
         if not np.all(s > 0):
