@@ -133,7 +133,8 @@ def cmd_movie(args) -> int:
                           colour_by=args.colour_by or cfg.output.colour_by,
                           force_network=args.force_network, width=args.width, progress=True,
                           camera=args.camera, follow=args.follow, events=args.events,
-                          t_from=args.t_from, t_to=args.t_to, speed=args.speed)
+                          t_from=args.t_from, t_to=args.t_to, speed=args.speed,
+                          reference_frame=args.reference_frame)
     print(path)
     return 0
 
@@ -146,7 +147,7 @@ def cmd_still(args) -> int:
     path = write_still(runs if len(runs) > 1 else runs[0], args.out, time=args.time, width=args.width,
                        colour_by=args.colour_by or runs[0].config.output.colour_by,
                        force_network=args.force_network, frame=args.frame, camera=args.camera,
-                       events=args.events)
+                       events=args.events, reference_frame=args.reference_frame)
     print(path)
     return 0
 
@@ -209,6 +210,9 @@ def _view_arguments(p) -> None:
     p.add_argument("--events", action="store_true",
                    help="light up the analysed events (analysis.json, written when missing), with "
                         "captions and a timeline")
+    p.add_argument("--reference-frame", choices=("lab", "drum"), default="lab",
+                   help="lab (default), or drum: every frame turned by -omega t about the drum's centre "
+                        "(the run's [container] of kind \"drum\"), so the drum stands still")
 
 
 def build_parser() -> argparse.ArgumentParser:

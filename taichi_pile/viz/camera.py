@@ -59,17 +59,18 @@ class Camera:
 
     @classmethod
     def framing(cls, lo: Sequence[float], hi: Sequence[float], width: int, height: int | None = None,
-                pad: float = 0.06) -> "Camera":
+                pad: float = 0.06, floor: bool = True) -> "Camera":
         """The camera that shows the box lo..hi (m) and the floor, padded, at width x height.
 
         The floor (y = 0) is always in view with a band below it; extra room from the aspect
         ratio goes to the sides (centred) or to the top, so the floor stays near the bottom.
+        floor=False (a run without the floor): the box alone, the same margins.
         """
         width = int(width)
         height = default_height(width) if height is None else int(height)
         if width < 16 or height < 16:
             raise RenderError(f"width/height: must be at least 16 pixels; got {width} x {height}")
-        bx0, by0 = float(lo[0]), min(0.0, float(lo[1]))
+        bx0, by0 = float(lo[0]), min(0.0, float(lo[1])) if floor else float(lo[1])
         bx1, by1 = float(hi[0]), max(float(hi[1]), by0 + 1e-3)
         if not bx1 > bx0:
             bx0, bx1 = bx0 - 0.5e-3, bx1 + 0.5e-3
@@ -103,13 +104,103 @@ class Camera:
 
     def widened(self, half_width: float, centre_x: float) -> "Camera":
         """This camera with its floor row kept and its width set to 2 * half_width (m) about
-        centre_x; the height follows from the aspect."""
+        centre_x; the height follows from the aspect. A camera that does not show y = 0 keeps
+        its vertical centre instead."""
         aspect = self.width / self.height
-        band = -self.y0  # the floor band below y = 0 scales with the frame
         scale = 2 * half_width / (self.x1 - self.x0)
-        y0 = -band * scale
+        if self.y0 < 0.0 < self.y1:
+            y0 = self.y0 * scale  # the floor band below y = 0 scales with the frame
+        else:
+            y0 = 0.5 * (self.y0 + self.y1) - half_width / aspect
         return Camera(centre_x - half_width, y0, centre_x + half_width, y0 + 2 * half_width / aspect,
                       self.width, self.height)
+
+
+REFERENCE_FRAMES = ("lab", "drum")
+
+
+def _rotate(xy: np.ndarray, c: float, s: float) -> np.ndarray:
+    """Points (..., 2) turned counter-clockwise by the angle of cosine c and sine s."""
+    x, y = xy[..., 0], xy[..., 1]
+    return np.stack([c * x - s * y, s * x + c * y], axis=-1)
+
+
+@dataclass(frozen=True)
+class DrumFrame:
+    """The frame that turns with a drum of centre `centre` (m) at `omega` (rad/s, counter-
+    clockwise): at time t a point x of the lab is drawn at centre + R(-omega t)(x - centre),
+    so the drum's walls stand where they are at t = 0. Velocities are the drum frame's,
+    R(-omega t)(v - omega e_z x (x - centre)), and disc angles and spins are less the drum's."""
+
+    centre: tuple[float, float]
+    omega: float
+
+    def points(self, xy, t: float) -> np.ndarray:
+        """Lab points (..., 2) at time t in the drum's frame."""
+        a = -self.omega * float(t)
+        c = np.asarray(self.centre, np.float64)
+        return _rotate(np.asarray(xy, np.float64) - c, math.cos(a), math.sin(a)) + c
+
+    def apply(self, snap: Snapshot) -> Snapshot:
+        """The snapshot as seen in the drum's frame (the floor, which turns in it, left out)."""
+        t = float(snap.time)
+        a = -self.omega * t
+        cs, sn = math.cos(a), math.sin(a)
+        c = np.asarray(self.centre, np.float64)
+        rel = np.asarray(snap.position, np.float64) - c
+        spin = self.omega * np.stack([-rel[:, 1], rel[:, 0]], axis=1)
+        walls = np.asarray(snap.walls, np.float64).reshape(-1, 2, 2)
+        return dataclasses.replace(
+            snap, position=_rotate(rel, cs, sn) + c,
+            velocity=_rotate(np.asarray(snap.velocity, np.float64) - spin, cs, sn),
+            angle=np.asarray(snap.angle) + a, omega=np.asarray(snap.omega) - self.omega,
+            walls=(_rotate(walls - c, cs, sn) + c).reshape(-1, 4), floor=False)
+
+
+def check_reference_frame(reference_frame) -> str:
+    if reference_frame not in REFERENCE_FRAMES:
+        raise RenderError(f"reference_frame: must be one of {', '.join(map(repr, REFERENCE_FRAMES))}; "
+                          f"got {reference_frame!r}")
+    return reference_frame
+
+
+def drum_frame(reference_frame, config=None, drum=None, where: str = "the run") -> DrumFrame | None:
+    """The DrumFrame of reference_frame="drum" (None for "lab"): `drum` = ((cx, cy), omega) if
+    given, else the configuration's container of kind "drum" (its centre and omega)."""
+    if check_reference_frame(reference_frame) == "lab":
+        return None
+    if drum is None:
+        container = getattr(config, "container", None)
+        kind = getattr(container, "kind", "none")
+        if config is None or kind != "drum":
+            why = "has no readable configuration" if config is None else f"has container kind {kind!r}"
+            raise RenderError(f"reference_frame: 'drum' needs a drum (container.kind = \"drum\", or "
+                              f"drum=((cx, cy), omega)); {where} {why}")
+        drum = (container.centre, container.omega)
+    try:
+        (cx, cy), omega = drum
+        frame = DrumFrame((float(cx), float(cy)), float(omega))
+    except (TypeError, ValueError):
+        raise RenderError(f"drum: must be ((cx, cy), omega) in m and rad/s; got {drum!r}") from None
+    if not all(map(math.isfinite, (*frame.centre, frame.omega))):
+        raise RenderError(f"drum: must be finite; got {drum!r}")
+    return frame
+
+
+def wall_box(snaps: Sequence[Snapshot]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Low and high corners (m) of the walls present in any of the snapshots, or None."""
+    pts = [s.walls[s.wall_active].reshape(-1, 2) for s in snaps if len(s.walls)]
+    pts = [p for p in pts if len(p)]
+    if not pts:
+        return None
+    p = np.concatenate(pts)
+    return p.min(axis=0), p.max(axis=0)
+
+
+def _union(lo, hi, box) -> tuple[np.ndarray, np.ndarray]:
+    if box is None:
+        return lo, hi
+    return np.minimum(lo, box[0]), np.maximum(hi, box[1])
 
 
 CAMERA_MODES = ("pile", "all")
@@ -190,12 +281,15 @@ class FollowCamera:
             self.reach, start = np.zeros(1), 0.5 * (final.x1 - final.x0)
         self.final_half = 0.5 * (final.x1 - final.x0)
         self.pad = self.final_half / max(float(self.reach[-1]), 1e-12)  # the final frame's margin
-        self.half = min(start, self.final_half)
+        walls = wall_box([final_snap])  # the walls are in every frame, from the first
+        self.least = 0.0 if walls is None else \
+            self.pad * float(np.max(np.abs(np.concatenate(walls)[::2] - self.centre)))
+        self.half = min(max(start, self.least), self.final_half)
 
     def step(self, n_discs: int) -> float:
         """The half width (m) of the next frame, which holds n_discs discs."""
         k = min(max(n_discs, 1), len(self.reach)) - 1
-        target = min(self.pad * float(self.reach[k]), self.final_half)
+        target = min(max(self.pad * float(self.reach[k]), self.least), self.final_half)
         self.half = min(max(self.half, min(target, self.half * (1 + self.rate))), self.final_half)
         return self.half
 
@@ -209,7 +303,8 @@ class View:
 
     n_order: discs in the whole run (drop order k maps to k / (n_order - 1)); speed_max (m/s),
     radius_range (m), displacement_range (m per frame, log scale), force_scale (N at full line
-    width; larger forces saturate), rotation: draw a radius line on each disc.
+    width; larger forces saturate), rotation: draw a radius line on each disc. reference: the
+    DrumFrame every frame is drawn in (None: the lab).
     """
 
     camera: Camera
@@ -221,18 +316,25 @@ class View:
     rotation: bool = False
     inset: Inset | None = None
     events: object = None  # an EventTrack (viz.eventtrack) for colour_by="event" and events=True
+    reference: DrumFrame | None = None
 
     @classmethod
     def for_snapshots(cls, final: Snapshot, width: int = 1280, height: int | None = None,
                       config=None, extra: Sequence[Snapshot] = (), force_scale: float | None = None,
-                      show_rotation: bool | None = None) -> "View":
+                      show_rotation: bool | None = None, wall_frames: Sequence[Snapshot] = (),
+                      reference: DrumFrame | None = None) -> "View":
         """The view of a run whose last state is `final`.
 
-        The camera frames the final pile, the drop point of `config` (if given) and every disc
-        of the snapshots in `extra`. Without a config, speed_max is the largest speed seen
-        in final and extra.
+        The camera frames the final pile, the drop point of `config` (if given), every disc
+        of the snapshots in `extra` and every wall present in final, extra or `wall_frames`.
+        Without a config, speed_max is the largest speed seen in final and extra.
+        reference: a DrumFrame to draw in (the snapshots are framed as seen in it; the drop
+        point, which turns in it, is not framed).
         """
         snaps = [final, *extra]
+        if reference is not None:
+            snaps = [reference.apply(s) for s in snaps]
+            wall_frames = [reference.apply(s) for s in wall_frames]
         los, his = [], []
         for s in snaps:
             if s.n_discs:
@@ -243,12 +345,17 @@ class View:
         speed_max = 0.0
         n_order = max(final.n_discs, 1)
         rotation = any(np.any(s.angle != 0) or np.any(s.omega != 0) for s in snaps)
+        walls = wall_box([*snaps, *wall_frames])
+        if walls is not None:
+            los.append(walls[0])
+            his.append(walls[1])
         if config is not None:
             dep = config.deposition
             x0, h0 = dep.drop_point
             r_cfg = dep.diameters.largest / 2
-            los.append((x0 - r_cfg - dep.jitter, 0.0))
-            his.append((x0 + r_cfg + dep.jitter, h0 + r_cfg))
+            if reference is None:
+                los.append((x0 - r_cfg - dep.jitter, 0.0))
+                his.append((x0 + r_cfg + dep.jitter, h0 + r_cfg))
             r_lo, r_hi = dep.diameters.smallest / 2, dep.diameters.largest / 2
             g = math.hypot(*config.gravity)
             speed_max = math.sqrt(2.0 * g * max(h0, 1e-6))
@@ -268,14 +375,14 @@ class View:
         if show_rotation is not None:
             rotation = bool(show_rotation)
         diameter = 2.0 * float(np.mean(r_all))
-        cam = Camera.framing(lo, hi, width, height)
+        cam = Camera.framing(lo, hi, width, height, floor=snaps[0].floor)
         return cls(cam, int(n_order), float(speed_max), (r_lo, max(r_hi, r_lo * (1 + 1e-9))),
-                   (1e-3 * diameter, diameter), float(force_scale), rotation)
+                   (1e-3 * diameter, diameter), float(force_scale), rotation, reference=reference)
 
     @classmethod
     def for_run(cls, run_or_snapshots, width: int = 1280, height: int | None = None,
                 force_scale: float | None = None, show_rotation: bool | None = None,
-                camera="pile") -> "View":
+                camera="pile", reference_frame: str = "lab", drum=None) -> "View":
         """The fixed view of a taichi_pile.io.rundir.Run (final state + config's drop point)
         or of a list of Snapshot (every disc of every frame).
 
@@ -283,9 +390,14 @@ class View:
         frame's width; discs in flight enter from the top edge and an inset at the top left
         shows the drop column at a smaller scale. "all" frames the pile and the drop point.
         A box (x0, y0, x1, y1) in metres (or "X0,Y0,X1,Y1") shows that box. Colour and force
-        scales do not depend on the camera.
+        scales do not depend on the camera. "pile" and "all" hold every wall of the first and
+        last frames (a silo or drum is in the picture however few discs it holds).
+        reference_frame: "lab" (default) or "drum": every frame turned by -omega t about the
+        drum's centre, so the drum stands still; `drum` = ((cx, cy), omega) (default: the run
+        configuration's container of kind "drum"; a list of snapshots needs it).
         """
         camera = check_camera(camera)
+        check_reference_frame(reference_frame)
         config = None
         if isinstance(run_or_snapshots, Run):
             run = run_or_snapshots
@@ -297,42 +409,58 @@ class View:
                 config = None
             extra = [] if config is not None or len(run.snapshots) == 0 else [run.snapshots[0]]
             final = run.final
-            view = cls.for_snapshots(final, width, height, config, extra, force_scale, show_rotation)
+            # the walls of the first frame too: a gate opened or a wall moved since
+            wall_frames = [run.snapshots[0]] if len(final.walls) and len(run.snapshots) else []
+            reference = drum_frame(reference_frame, config, drum, str(run.path))
+            view = cls.for_snapshots(final, width, height, config, extra, force_scale, show_rotation,
+                                     wall_frames, reference)
         else:
             snaps = list(run_or_snapshots)
             if not snaps:
                 raise RenderError("run_or_snapshots: no snapshots to show")
             final = snaps[-1]
-            view = cls.for_snapshots(final, width, height, None, snaps[:-1], force_scale, show_rotation)
+            wall_frames = snaps[:-1]
+            reference = drum_frame(reference_frame, None, drum, "a list of snapshots")
+            view = cls.for_snapshots(final, width, height, None, snaps[:-1], force_scale, show_rotation,
+                                     (), reference)
         all_cam = view.camera
         if camera == "all":
             return view
         if camera == "pile":
             if not final.n_discs:
                 return view
-            lo, hi = pile_box(final)
-            cam = Camera.framing(lo, hi, all_cam.width, all_cam.height, pad=PILE_PAD)
+            seen = [f if reference is None else reference.apply(f) for f in (final, *wall_frames)]
+            lo, hi = _union(*pile_box(seen[0]), wall_box(seen))
+            cam = Camera.framing(lo, hi, all_cam.width, all_cam.height, pad=PILE_PAD, floor=seen[0].floor)
         else:
             cam = Camera.fit(camera, all_cam.width, all_cam.height)
         inset = None
-        if config is not None:
+        if config is not None and reference is None:
             dep = config.deposition
             inset = drop_column_inset(cam, dep.drop_point[0], dep.drop_point[1], dep.diameters.largest / 2)
         return dataclasses.replace(view, camera=cam, inset=inset)
 
     @classmethod
     def for_pile(cls, run, width: int = 1280, force_scale: float | None = None,
-                 show_rotation: bool | None = None) -> "View":
-        """A view of a Run's final pile alone (not the drop point), with a height that fits
-        the pile's aspect plus room for the time stamp and colour bar: for stills, where the
-        movie's view (which holds the drop point 3 m up) leaves the pile small. Colour and
-        size scales are the movie's."""
-        snap = run.final
-        lo = (snap.position - snap.radius[:, None]).min(axis=0)
-        hi = (snap.position + snap.radius[:, None]).max(axis=0)
-        w, h = max(hi[0] - lo[0], 1e-9), hi[1] - min(lo[1], 0.0)
+                 show_rotation: bool | None = None, reference_frame: str = "lab", drum=None) -> "View":
+        """A view of a Run's final pile alone (not the drop point) and its walls, with a height
+        that fits their aspect plus room for the time stamp and colour bar: for stills, where
+        the movie's view (which holds the drop point 3 m up) leaves the pile small. Colour and
+        size scales are the movie's; reference_frame and drum as in for_run."""
+        movie = cls.for_run(run, width, None, force_scale, show_rotation,
+                            reference_frame=reference_frame, drum=drum)
+        final = run.final
+        snap = final if movie.reference is None else movie.reference.apply(final)
+        walls = wall_box([snap])
+        if snap.n_discs:
+            lo = (snap.position - snap.radius[:, None]).min(axis=0)
+            hi = (snap.position + snap.radius[:, None]).max(axis=0)
+            lo, hi = _union(lo, hi, walls)
+        else:
+            lo, hi = walls or (np.array([-0.5, 0.0]), np.array([0.5, 1.0]))
+        w, h = max(hi[0] - lo[0], 1e-9), hi[1] - (min(lo[1], 0.0) if snap.floor else lo[1])
         height = int(2 * math.ceil(width * (1.45 * h + 0.05 * w) / (1.12 * w) / 2))
-        view = cls.for_snapshots(snap, width, max(height, 2), None, (), force_scale, show_rotation)
-        movie = cls.for_run(run, width, None, force_scale, show_rotation)
+        view = cls.for_snapshots(final, width, max(height, 2), None, (), force_scale, show_rotation,
+                                 (), movie.reference)
         return dataclasses.replace(view, n_order=movie.n_order, radius_range=movie.radius_range,
                                    speed_max=movie.speed_max)

@@ -20,6 +20,8 @@ BACKGROUND = (250.0, 250.0, 247.0)
 FLOOR = (150.0, 146.0, 138.0)
 TEXT = (25, 25, 25)
 FIXED_COLOUR = (74.0, 123.0, 183.0)
+WALL = (52.0, 48.0, 44.0)  # wall segments, at every frame where they are
+FROZEN_DISC = (96.0, 96.0, 96.0)  # a glued (frozen) disc, whatever the colour mode
 CONTACT_COLOURS = {  # contact_mode legend: (label, RGB)
     "sliding": (214.0, 69.0, 65.0),
     "static": (70.0, 110.0, 170.0),
@@ -169,8 +171,14 @@ def check_colour_by(colour_by: str) -> str:
 
 def disc_colours(snap: Snapshot, colour_by: str, view: View, previous: Snapshot | None = None,
                  colour=FIXED_COLOUR) -> np.ndarray:
-    """(N, 3) float32 RGB (0..255) of each disc for one colour mode."""
-    return _COLOURINGS[check_colour_by(colour_by)](snap, view, previous, colour)
+    """(N, 3) float32 RGB (0..255) of each disc for one colour mode; glued (frozen) discs
+    are FROZEN_DISC in every mode."""
+    fills = _COLOURINGS[check_colour_by(colour_by)](snap, view, previous, colour)
+    frozen = np.asarray(snap.frozen, bool)
+    if frozen.any():
+        fills = np.array(fills, np.float32)
+        fills[frozen] = FROZEN_DISC
+    return fills
 
 
 class ColourBar(NamedTuple):

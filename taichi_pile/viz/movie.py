@@ -84,7 +84,7 @@ def _writer(tmp: Path, width: int, height: int, fps: float, quality: float):
 def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network=False, width=1280,
                 progress=False, *, height=None, force_scale=None, show_rotation=None,
                 force_colour=False, quality=7.0, camera="pile", follow=False, events=False,
-                t_from=None, t_to=None, speed=None) -> Path:
+                t_from=None, t_to=None, speed=None, reference_frame="lab", drum=None) -> Path:
     """Render the snapshots of a run into a movie at `path` (.mp4 H.264 or .gif); returns it.
 
     run_or_snapshots: a taichi_pile.snapshots.Run (frames read lazily, one at a time; the
@@ -103,6 +103,10 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
     with captions and a timeline. t_from, t_to: the stretch of simulated time (s) shown.
     speed: simulated seconds per second of movie (e.g. 0.1 for slow motion); each stored
     frame is then held as long as it lasts: frames between snapshots are not invented.
+    Walls are drawn where they are at each frame (a removed wall is gone). reference_frame:
+    "lab" (default) or "drum": every frame turned by -omega t about the drum's centre, so the
+    drum stands still; drum = ((cx, cy), omega) (default: the run configuration's container
+    of kind "drum"; needed for a list of Snapshot).
     Raises MovieError (a ValueError) naming the argument or file; no partial movie is left.
     """
     check_colour_by(colour_by)
@@ -117,7 +121,8 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
             height = int(height) - int(height) % 2
     scene = Scene.of(run_or_snapshots, width, height, camera=camera, follow=follow,
                      events=events or colour_by == "event", force_scale=force_scale,
-                     show_rotation=show_rotation, progress=progress)
+                     show_rotation=show_rotation, progress=progress, reference_frame=reference_frame,
+                     drum=drum)
     times = scene.schedule(t_from, t_to, speed, fps)
     tmp = temporary_next_to(path, MovieError)
     gen = None
@@ -154,7 +159,7 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
 
 def write_still(run, path, time=None, width=1280, colour_by="order", force_network=False, *,
                 height=None, force_scale=None, show_rotation=None, force_colour=False,
-                frame="pile", camera="pile", events=False) -> Path:
+                frame="pile", camera="pile", events=False, reference_frame="lab", drum=None) -> Path:
     """Write one frame of a run as a PNG at `path`; returns it.
 
     run: a Run, a list of Snapshot or one Snapshot. time: the simulated time (s) whose nearest
@@ -163,14 +168,15 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
     movie (`camera` as in write_movie), so that the still matches its movie frame. Colour and
     force scales are always the movie's. run may also be a list of two or more Runs: their
     frames at `time` (default: the end of the longest) side by side, as write_movie shows them.
-    events: light up the events going on (see write_movie).
+    events: light up the events going on (see write_movie). reference_frame, drum: the lab's
+    or the drum's frame (see write_movie).
     """
     if isinstance(run, (list, tuple)) and len(run) > 1 and all(isinstance(r, Run) for r in run):
         check_colour_by(colour_by)
         path = _check_path(path, STILL_FORMATS)
         scene = Scene.of(run, _check_width(width), height, camera=camera,
                          events=events or colour_by == "event", force_scale=force_scale,
-                         show_rotation=show_rotation)
+                         show_rotation=show_rotation, reference_frame=reference_frame, drum=drum)
         t = scene.schedule()[-1] if time is None else float(time)
         return write_png(scene.frame(t, colour_by=colour_by, force_network=force_network,
                                      force_colour=force_colour, events=events), path)
@@ -196,10 +202,12 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
         snap = frames[k]
         previous = frames[k - 1] if k > 0 else snap
     if frame == "pile" and run_obj is not None and height is None:
-        view = View.for_pile(run_obj, width, force_scale=force_scale, show_rotation=show_rotation)
+        view = View.for_pile(run_obj, width, force_scale=force_scale, show_rotation=show_rotation,
+                             reference_frame=reference_frame, drum=drum)
     else:
         view = View.for_run(run_obj if run_obj is not None else frames, width, height,
-                            force_scale=force_scale, show_rotation=show_rotation, camera=camera)
+                            force_scale=force_scale, show_rotation=show_rotation, camera=camera,
+                            reference_frame=reference_frame, drum=drum)
     if events or colour_by == "event":
         times = frames.times if hasattr(frames, "times") else np.array([s.time for s in frames])
         view = dataclasses.replace(view, events=event_track(run_obj, frames, times))

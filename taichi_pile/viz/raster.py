@@ -13,7 +13,7 @@ Taichi field (the runtime may be re-initialised after a picture; see engine.runt
 This module knows pixels only; render.py turns snapshots into DiscRows and SegmentRows.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import taichi as ti
@@ -81,6 +81,18 @@ class SegmentRows:
     @classmethod
     def none(cls) -> "SegmentRows":
         return cls.between(*(np.zeros(0),) * 5, np.zeros((0, 3)))
+
+    def __len__(self) -> int:
+        return len(self.half_width)
+
+    def then(self, other: "SegmentRows") -> "SegmentRows":
+        """These lines, then `other` drawn over them (either may be empty)."""
+        if len(other) == 0:
+            return self
+        if len(self) == 0:
+            return other
+        return SegmentRows(*(np.concatenate([getattr(self, f.name), getattr(other, f.name)])
+                             for f in fields(SegmentRows)))
 
 
 @dataclass(frozen=True)

@@ -14,12 +14,15 @@ from ..engine.runtime import ensure_init
 from ..io.snapshot import Snapshot
 from .camera import Camera, Inset, RenderError, View
 from .colours import (BACKGROUND, FADE, FIXED_COLOUR, FLOOR, FORCE_LINE, FORCE_LUT, INSET_BACKGROUND,
-                      INSET_FRAME, ROTATION_LINE, check_colour_by, disc_colours, map_to_lut)
+                      INSET_FRAME, ROTATION_LINE, WALL, check_colour_by, disc_colours, map_to_lut)
 from .overlays import draw_event_overlays, draw_label, draw_overlays
 from .raster import Backdrop, DiscRows, SegmentRows, rasterise
 
 OUTLINE_MIN_RADIUS = 3.0  # pixels: smaller discs get no darkened rim (it would swallow them)
 OUTLINE_DARK = 0.6
+WALL_WIDTH = 0.6  # a wall's line width, in smallest disc radii (View.radius_range)
+WALL_MIN_PX = 2.0  # ... and at least this many pixels
+NO_FLOOR = 1e9  # Backdrop.floor_y of a frame without the floor: below every pixel row
 
 
 def check_force_network(force_network) -> None:
@@ -38,20 +41,30 @@ def force_segments(snap: Snapshot, view: View, colour: bool = False,
     """The force network as line segments in pixels, weakest first (strongest on top).
 
     Width = max_width * min(F / view.force_scale, 1); max_width defaults to force_line_width.
-    Floor contacts (j = -1) go straight down to y = 0. colour: lines coloured by F_n.
+    Floor contacts (j = -1) go straight down to y = 0 (none without the floor), wall contacts
+    (j = -2 - w) to the closest point of wall w. colour: lines coloured by F_n.
     """
     cam = view.camera
     c = snap.contacts
     if len(c) == 0 or snap.n_discs == 0:
         return SegmentRows.none()
     fn = np.maximum(np.asarray(c.normal_force, dtype=np.float64), 0.0)
-    keep = fn > 0
+    j = np.asarray(c.j)
+    n_walls = len(snap.walls)
+    keep = (fn > 0) & ((j >= 0) | ((j == -1) & snap.floor) | ((j <= -2) & (-2 - j < n_walls)))
     order = np.argsort(fn[keep], kind="stable")
     i = np.asarray(c.i)[keep][order]
-    j = np.asarray(c.j)[keep][order]
+    j = j[keep][order]
     fn = fn[keep][order]
     a = snap.position[i]
     b = np.where((j >= 0)[:, None], snap.position[np.maximum(j, 0)], np.stack([a[:, 0], 0 * a[:, 0]], 1))
+    on_wall = j <= -2
+    if on_wall.any():
+        seg = snap.walls[-2 - j[on_wall]]
+        wa, u = seg[:, :2], seg[:, 2:] - seg[:, :2]
+        len2 = np.sum(u * u, axis=1)
+        t = np.clip(np.sum((a[on_wall] - wa) * u, axis=1) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+        b[on_wall] = wa + t[:, None] * u
     ax, ay = cam.to_pixels(a)
     bx, by = cam.to_pixels(b)
     if max_width is None:
@@ -59,6 +72,25 @@ def force_segments(snap: Snapshot, view: View, colour: bool = False,
     half_width = 0.5 * max_width * np.minimum(fn / view.force_scale, 1.0)
     rgb = map_to_lut(fn / view.force_scale, FORCE_LUT) if colour else FORCE_LINE
     return SegmentRows.between(ax, ay, bx, by, half_width, rgb)
+
+
+def wall_segments(snap: Snapshot, view: View, camera: Camera | None = None) -> SegmentRows:
+    """The walls present in the snapshot (wall_active), where they are at its time, as lines of
+    WALL colour in the pixels of `camera` (default: the view's), WALL_WIDTH smallest disc
+    radii wide, at least WALL_MIN_PX."""
+    if not len(snap.walls) or not snap.wall_active.any():
+        return SegmentRows.none()
+    cam = view.camera if camera is None else camera
+    w = snap.walls[snap.wall_active]
+    ax, ay = cam.to_pixels(w[:, :2])
+    bx, by = cam.to_pixels(w[:, 2:])
+    width = max(WALL_MIN_PX, WALL_WIDTH * view.radius_range[0] * cam.scale)
+    return SegmentRows.between(ax, ay, bx, by, np.full(len(w), 0.5 * width), WALL)
+
+
+def floor_row(snap: Snapshot, cam: Camera) -> float:
+    """Backdrop.floor_y: the pixel row of y = 0, or NO_FLOOR for a frame without the floor."""
+    return float(cam.to_pixels([(0.0, 0.0)])[1][0]) if snap.floor else NO_FLOOR
 
 
 def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, colour_by: str = "order",
@@ -78,12 +110,19 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     and the run's event timeline along the bottom (always on with colour_by="event").
     label: a title at the top centre (the run's name, side by side).
     The view's inset (View.for_run(camera="pile")) shows the drop column at a smaller scale.
+    Walls (snapshot.walls, those with wall_active) are drawn where they are at the snapshot's
+    time, over the discs and under the force lines; glued (frozen) discs are FROZEN_DISC grey;
+    the floor band only when snapshot.floor. A view with a reference (a DrumFrame) draws the
+    snapshot (and previous) as seen in it.
     """
     check_colour_by(colour_by)
     check_force_network(force_network)
     ensure_init()  # no arch: a picture must not fix the arch of the process
     if view is None:
         view = View.for_snapshots(snapshot, width, height, show_rotation=show_rotation)
+    if view.reference is not None:
+        snapshot = view.reference.apply(snapshot)
+        previous = None if previous is None else view.reference.apply(previous)
     cam = view.camera
     if out is None:
         out = np.empty((cam.height, cam.width, 3), np.uint8)
@@ -102,15 +141,16 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     else:
         discs, mean_radius = DiscRows.zeros(0), 0.0
     segments = force_segments(snapshot, view, colour=force_colour) if force_network else SegmentRows.none()
+    segments = wall_segments(snapshot, view).then(segments)
     backdrop = Backdrop(
-        background=BACKGROUND, floor=FLOOR, floor_y=float(cam.to_pixels([(0.0, 0.0)])[1][0]),
+        background=BACKGROUND, floor=FLOOR, floor_y=floor_row(snapshot, cam),
         fade=FADE if force_network else 0.0,
         outline=1.0 if outline and mean_radius >= OUTLINE_MIN_RADIUS else 0.0, outline_dark=OUTLINE_DARK,
         rotation=view.rotation if show_rotation is None else bool(show_rotation),
         rotation_colour=ROTATION_LINE, rotation_half_width=max(0.5, 0.08 * mean_radius))
     rasterise(out, discs, segments, backdrop)
     if view.inset is not None:
-        draw_inset(out, snapshot, fills, view.inset)
+        draw_inset(out, snapshot, fills, view.inset, view)
     if overlays:
         draw_overlays(out, snapshot, view, colour_by, force_network, force_colour,
                       force_line_width(snapshot, cam))
@@ -130,18 +170,18 @@ def disc_rows(snap: Snapshot, cam: Camera, fills) -> DiscRows:
     return discs
 
 
-def draw_inset(out: np.ndarray, snap: Snapshot, fills, inset: Inset) -> None:
-    """The inset camera's picture of the discs (no outlines, no force lines) framed in out,
-    with a tick at each side at the top edge of the main camera."""
+def draw_inset(out: np.ndarray, snap: Snapshot, fills, inset: Inset, view: View | None = None) -> None:
+    """The inset camera's picture of the discs and walls (no outlines, no force lines) framed
+    in out, with a tick at each side at the top edge of the main camera."""
     cam = inset.camera
     img = np.empty((cam.height, cam.width, 3), np.uint8)
     discs = disc_rows(snap, cam, fills) if snap.n_discs else DiscRows.zeros(0)
     discs.radius[:] = np.maximum(discs.radius, 0.75)  # a disc stays visible at the small scale
-    backdrop = Backdrop(background=INSET_BACKGROUND, floor=FLOOR,
-                        floor_y=float(cam.to_pixels([(0.0, 0.0)])[1][0]), fade=0.0, outline=0.0,
-                        outline_dark=OUTLINE_DARK, rotation=False, rotation_colour=ROTATION_LINE,
-                        rotation_half_width=0.5)
-    rasterise(img, discs, SegmentRows.none(), backdrop)
+    backdrop = Backdrop(background=INSET_BACKGROUND, floor=FLOOR, floor_y=floor_row(snap, cam),
+                        fade=0.0, outline=0.0, outline_dark=OUTLINE_DARK, rotation=False,
+                        rotation_colour=ROTATION_LINE, rotation_half_width=0.5)
+    walls = wall_segments(snap, view, cam) if view is not None else SegmentRows.none()
+    rasterise(img, discs, walls, backdrop)
     row = int(cam.to_pixels([(0.0, inset.main_top)])[1][0])
     if 0 <= row < cam.height:  # where the main picture's top edge is
         img[row, ::3] = INSET_FRAME

@@ -83,8 +83,10 @@ class Scene:
 
     @classmethod
     def of(cls, source, width: int, height: int | None = None, camera="pile", follow: bool = False,
-           events: bool = False, force_scale=None, show_rotation=None, progress: bool = False) -> "Scene":
-        """A Run, a list of Snapshot, or a list of two or more Runs (side by side)."""
+           events: bool = False, force_scale=None, show_rotation=None, progress: bool = False,
+           reference_frame: str = "lab", drum=None) -> "Scene":
+        """A Run, a list of Snapshot, or a list of two or more Runs (side by side);
+        reference_frame and drum as in View.for_run (each run's own drum by default)."""
         from .camera import default_height
 
         height = default_height(width) if height is None else int(height)
@@ -103,7 +105,8 @@ class Scene:
             if min(pw, ph) < 16:
                 continue
             views = [View.for_run(run if run is not None else frames, pw, ph, force_scale=force_scale,
-                                  show_rotation=show_rotation, camera=camera) for frames, run in loaded]
+                                  show_rotation=show_rotation, camera=camera, reference_frame=reference_frame,
+                                  drum=drum) for frames, run in loaded]
             scale = min(v.camera.scale for v in views)
             if best is None or scale > best[0]:
                 best = (scale, cols, pw, ph, views)
@@ -123,8 +126,9 @@ class Scene:
                 view = dataclasses.replace(view, events=event_track(run, frames, times, progress))
             r, c = divmod(m, cols)
             label = os.path.basename(os.path.normpath(str(run.path))) if many else None
+            seen = final if view.reference is None else view.reference.apply(final)
             panels.append(Panel(frames, times, final, view, label, c * (pw + PANEL_GAP), r * (ph + PANEL_GAP),
-                                FollowCamera(cam, final) if follow else None))
+                                FollowCamera(cam, seen) if follow else None))
         return cls(panels, width, height)
 
     def schedule(self, t_from=None, t_to=None, speed=None, fps: float = 30) -> np.ndarray:
