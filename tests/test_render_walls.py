@@ -277,3 +277,34 @@ def test_cli_refuses_the_drum_frame_for_a_run_without_a_drum(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "reference_frame: 'drum' needs a drum" in err and "plain" in err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_figures_draw_the_walls_and_no_floor_without_it():
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    from taichi_pile.viz.figures import plot_force_network, plot_pile
+
+    snap = silo(3)
+    snap.frozen = np.array([True, False, False])
+    snap.floor = False
+    ax = plot_pile(snap, colorbar=False)
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    active = snap.walls[snap.wall_active].reshape(-1, 2)
+    assert x0 < active[:, 0].min() and x1 > active[:, 0].max() and y0 < active[:, 1].min() and y1 > active[:, 1].max()
+    assert x1 < 1.0  # the removed wall is not framed
+    lines = [c for c in ax.collections if isinstance(c, LineCollection)]
+    assert len(lines) == 1 and np.allclose(np.array(lines[0].get_segments()).reshape(-1, 4),
+                                           snap.walls[snap.wall_active])
+    assert y0 > 0.0 and not [p for p in ax.patches] and not ax.lines  # no floor band or floor line
+    grey = ax.collections[-1]  # the glued disc, drawn grey over its colour
+    assert len(grey.get_offsets()) == 1 and np.allclose(grey.get_facecolor()[0][:3], 0.38)
+    # a wall contact's force line ends on the wall, at the closest point
+    c = make_contacts([(1, -2 - 1)], [1.0])
+    snap.contacts = c
+    ax = plot_force_network(snap)
+    seg = [c for c in ax.collections if isinstance(c, LineCollection)][-1].get_segments()[0]
+    a, b = snap.walls[1, :2], snap.walls[1, 2:]
+    u = (b - a) / np.linalg.norm(b - a)
+    closest = a + np.dot(snap.position[1] - a, u) * u
+    assert np.allclose(seg[0], snap.position[1]) and np.allclose(seg[1], closest)
+    assert not any(isinstance(c, PolyCollection) for c in ax.collections)

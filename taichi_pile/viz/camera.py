@@ -197,6 +197,29 @@ def wall_box(snaps: Sequence[Snapshot]) -> tuple[np.ndarray, np.ndarray] | None:
     return p.min(axis=0), p.max(axis=0)
 
 
+def contact_ends(snap: Snapshot, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(M, 2) the far end (m) of the contact lines from discs i to partners j: disc j's centre
+    (j >= 0), the floor point below disc i (j = -1), the closest point of wall -2 - j (j <= -2)."""
+    a = snap.position[i] if len(i) else np.zeros((0, 2))
+    b = np.where((j >= 0)[:, None], snap.position[np.maximum(j, 0)] if len(j) else a,
+                 np.stack([a[:, 0], np.zeros(len(a))], axis=1))
+    on_wall = j <= -2
+    if on_wall.any():
+        seg = np.asarray(snap.walls)[-2 - j[on_wall]]
+        wa, u = seg[:, :2], seg[:, 2:] - seg[:, :2]
+        len2 = np.sum(u * u, axis=1)
+        t = np.clip(np.sum((a[on_wall] - wa) * u, axis=1) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+        b[on_wall] = wa + t[:, None] * u
+    return b
+
+
+def drawn_contacts(snap: Snapshot, j: np.ndarray) -> np.ndarray:
+    """Which contacts have a partner in the picture: a disc, the floor (when the snapshot has
+    it) or one of its walls."""
+    j = np.asarray(j)
+    return (j >= 0) | ((j == -1) & bool(snap.floor)) | ((j <= -2) & (-2 - j < len(snap.walls)))
+
+
 def _union(lo, hi, box) -> tuple[np.ndarray, np.ndarray]:
     if box is None:
         return lo, hi

@@ -39,27 +39,41 @@ def new_axes(figsize=(8.0, 4.0), projection: str | None = None):
 
 
 def _frame(ax, snap: Snapshot, margin: float = 0.05) -> None:
-    """Equal axes in metres around the discs, the floor drawn at y = 0."""
+    """Equal axes in metres around the discs and walls, the floor drawn at y = 0 (when the
+    snapshot has it), the walls present (wall_active) as dark lines over the discs."""
+    from matplotlib.collections import LineCollection
+
+    from .camera import wall_box
+
+    box = wall_box([snap])
     if snap.n_discs:
         lo = (snap.position - snap.radius[:, None]).min(axis=0)
         hi = (snap.position + snap.radius[:, None]).max(axis=0)
+        if box is not None:
+            lo, hi = np.minimum(lo, box[0]), np.maximum(hi, box[1])
     else:
-        lo, hi = np.array([-0.5, 0.0]), np.array([0.5, 0.5])
+        lo, hi = box if box is not None else (np.array([-0.5, 0.0]), np.array([0.5, 0.5]))
     pad = margin * max(hi[0] - lo[0], hi[1] - lo[1], 1e-3)
+    bottom = min(lo[1], 0.0) if snap.floor else lo[1]
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(min(lo[1], 0.0) - pad, hi[1] + pad)
+    ax.set_ylim(bottom - pad, hi[1] + pad)
     ax.set_aspect("equal")
-    ax.axhspan(min(lo[1], 0.0) - 2 * pad, 0.0, color="0.75", zorder=0, lw=0)
-    ax.axhline(0.0, color="0.3", lw=1.0, zorder=1)
+    if snap.floor:
+        ax.axhspan(bottom - 2 * pad, 0.0, color="0.75", zorder=0, lw=0)
+        ax.axhline(0.0, color="0.3", lw=1.0, zorder=1)
+    if box is not None:
+        walls = snap.walls[snap.wall_active].reshape(-1, 2, 2)
+        ax.add_collection(LineCollection(walls, colors="0.2", linewidths=1.5, capstyle="round", zorder=4))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
 
 
-def _discs(ax, snap: Snapshot, **kw):
+def _discs(ax, snap: Snapshot, mask=None, **kw):
     from matplotlib.collections import EllipseCollection
 
-    d = 2 * np.asarray(snap.radius, dtype=float)
-    coll = EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=np.asarray(snap.position),
+    keep = slice(None) if mask is None else mask
+    d = 2 * np.asarray(snap.radius, dtype=float)[keep]
+    coll = EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=np.asarray(snap.position)[keep],
                              offset_transform=ax.transData, **kw)
     ax.add_collection(coll)
     return coll
@@ -94,6 +108,9 @@ def plot_pile(snap: Snapshot, ax=None, colour_by: str = "order", cmap: str = "vi
         coll.set_clim(vmin, vmax)
         if colorbar:
             ax.figure.colorbar(coll, ax=ax, label=label, shrink=0.8)
+    frozen = np.asarray(snap.frozen, bool)
+    if frozen.any():  # glued discs: grey, over their colour
+        _discs(ax, snap, mask=frozen, facecolors="0.38", edgecolors="0.15", linewidths=0.3)
     if title:
         ax.set_title(title)
     return ax
@@ -108,6 +125,8 @@ def plot_force_network(snap: Snapshot, ax=None, force_scale: float | None = None
     """
     from matplotlib.collections import LineCollection
 
+    from .camera import contact_ends, drawn_contacts
+
     ax = new_axes() if ax is None else ax
     _frame(ax, snap)
     if discs and snap.n_discs:
@@ -119,10 +138,10 @@ def plot_force_network(snap: Snapshot, ax=None, force_scale: float | None = None
         force_scale = float(fn.max()) if keep.any() else 1.0
     if not force_scale > 0:
         raise PlotError(f"force_scale: must be a positive force (N); got {force_scale!r}")
+    keep &= drawn_contacts(snap, np.asarray(c.j))
     i, j, f = np.asarray(c.i)[keep], np.asarray(c.j)[keep], fn[keep]
     a = snap.position[i] if len(i) else np.zeros((0, 2))
-    b = np.where((j >= 0)[:, None], snap.position[np.maximum(j, 0)] if len(j) else a,
-                 np.stack([a[:, 0], np.zeros(len(a))], axis=1))
+    b = contact_ends(snap, i, j)
     widths = max_linewidth * np.minimum(f / force_scale, 1.0)
     kw = {"cmap": cmap, "array": f} if colour else {"colors": "0.05"}
     lines = LineCollection(np.stack([a, b], axis=1), linewidths=widths, capstyle="round", zorder=3, **kw)

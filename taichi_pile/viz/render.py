@@ -12,7 +12,7 @@ import numpy as np
 
 from ..engine.runtime import ensure_init
 from ..io.snapshot import Snapshot
-from .camera import Camera, Inset, RenderError, View
+from .camera import Camera, Inset, RenderError, View, contact_ends, drawn_contacts
 from .colours import (BACKGROUND, FADE, FIXED_COLOUR, FLOOR, FORCE_LINE, FORCE_LUT, INSET_BACKGROUND,
                       INSET_FRAME, ROTATION_LINE, WALL, check_colour_by, disc_colours, map_to_lut)
 from .overlays import draw_event_overlays, draw_label, draw_overlays
@@ -50,21 +50,13 @@ def force_segments(snap: Snapshot, view: View, colour: bool = False,
         return SegmentRows.none()
     fn = np.maximum(np.asarray(c.normal_force, dtype=np.float64), 0.0)
     j = np.asarray(c.j)
-    n_walls = len(snap.walls)
-    keep = (fn > 0) & ((j >= 0) | ((j == -1) & snap.floor) | ((j <= -2) & (-2 - j < n_walls)))
+    keep = (fn > 0) & drawn_contacts(snap, j)
     order = np.argsort(fn[keep], kind="stable")
     i = np.asarray(c.i)[keep][order]
     j = j[keep][order]
     fn = fn[keep][order]
     a = snap.position[i]
-    b = np.where((j >= 0)[:, None], snap.position[np.maximum(j, 0)], np.stack([a[:, 0], 0 * a[:, 0]], 1))
-    on_wall = j <= -2
-    if on_wall.any():
-        seg = snap.walls[-2 - j[on_wall]]
-        wa, u = seg[:, :2], seg[:, 2:] - seg[:, :2]
-        len2 = np.sum(u * u, axis=1)
-        t = np.clip(np.sum((a[on_wall] - wa) * u, axis=1) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
-        b[on_wall] = wa + t[:, None] * u
+    b = contact_ends(snap, i, j)
     ax, ay = cam.to_pixels(a)
     bx, by = cam.to_pixels(b)
     if max_width is None:
@@ -141,7 +133,8 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     else:
         discs, mean_radius = DiscRows.zeros(0), 0.0
     segments = force_segments(snapshot, view, colour=force_colour) if force_network else SegmentRows.none()
-    segments = wall_segments(snapshot, view).then(segments)
+    if len(snapshot.walls):  # nothing more to do for a run without walls
+        segments = wall_segments(snapshot, view).then(segments)
     backdrop = Backdrop(
         background=BACKGROUND, floor=FLOOR, floor_y=floor_row(snapshot, cam),
         fade=FADE if force_network else 0.0,
