@@ -97,11 +97,11 @@ class Simulation:
         self.materials.set(DISC, cfg.material)
         self.materials.set(FLOOR, cfg.floor_material)
         self.grid.skin[None] = cfg.numerics.skin
-        self.forces.floor[None] = int(_domain(cfg).floor)
+        self.forces.floor[None] = int(cfg.domain.floor)
 
     def _add_configured_boundaries(self, cfg: Config) -> None:
         """The walls of cfg (cfg.walls, then the container's) and the rough bed's glued discs."""
-        for k, wall in enumerate(getattr(cfg, "all_walls", ())):
+        for k, wall in enumerate(cfg.all_walls):
             self.add_wall(wall.a, wall.b, material=wall.material.resolve(cfg.material), velocity=wall.velocity,
                           centre=wall.centre, omega=wall.omega, remove_at=wall.remove_at, key=f"walls[{k}]")
         positions, radii = _glued(cfg)
@@ -583,16 +583,9 @@ class Simulation:
 
 
 
-def _domain(cfg: Config):
-    """cfg.domain (the floor on, x not periodic, when the configuration has none)."""
-    from types import SimpleNamespace
-
-    return getattr(cfg, "domain", SimpleNamespace(floor=True, periodic_x=0.0))
-
-
 def _glued(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """The positions (G, 2) and radii (G,) of the configured glued discs."""
-    positions, radii = getattr(cfg, "glued_discs", (np.zeros((0, 2)), np.zeros(0)))
+    positions, radii = cfg.glued_discs
     return np.asarray(positions, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float).reshape(-1)
 
 

@@ -94,13 +94,17 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
         if simulation is not None:
             raise RunError("simulation: cannot be given with start_from (the world holds the old pile)")
         pile = Run(start_from).final  # a missing or incomplete run raises, naming it
+        if len(cfg.glued_discs[1]):  # they would come first and shift the pile's ids and records
+            raise RunError("start_from: cannot be combined with a rough bed (container.rough = true); "
+                           "the pile of the first run keeps its own glued discs")
         sim = Simulation(cfg, capacity=pile.n_discs + cfg.deposition.n_discs)
         sim.add_discs(pile.position, pile.radius, velocities=pile.velocity, masses=pile.mass,
-                      omegas=pile.omega if cfg.rotation else None, angles=pile.angle)
+                      omegas=pile.omega if cfg.rotation else None, angles=pile.angle, frozen=pile.frozen)
         sim.restore_contacts(pile.contacts)
     else:
         sim = simulation if simulation is not None else Simulation(cfg)
-        if sim.n_discs or sim.capacity < cfg.deposition.n_discs or sim.cfg != cfg:
+        glued = len(cfg.glued_discs[1])  # the rough bed's discs, which the world starts with
+        if sim.n_discs != glued or sim.capacity < glued + cfg.deposition.n_discs or sim.cfg != cfg:
             raise RunError("simulation: must be empty, hold n_discs discs and run this cfg "
                            "(pass simulation.reset(cfg))")
     manifest = _manifest(cfg, sim)
