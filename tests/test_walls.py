@@ -241,3 +241,59 @@ def test_a_zero_length_wall_is_refused_naming_the_key(make_sim):
         sim.add_wall((1.0, 1.0), (1.0, 1.0))
     with pytest.raises(ValueError, match="wall.omega"):
         sim.add_wall((0.0, 1.0), (1.0, 1.0), omega=float("nan"))
+
+
+@pytest.mark.parametrize("e", [0.3, 0.9])
+def test_a_disc_bounces_off_a_glued_disc_as_off_a_wall(make_sim, e):
+    """A glued disc meets others as if of infinite mass: a head-on impact rebounds with the
+    configured restitution of a disc-wall impact (with m_eff = m / 2 it would be another)."""
+    sim = make_sim(config(material=dict(restitution=e, mu_s=0.0, mu_d=0.0)))
+    sim.gravity = ZERO_G
+    sim.add_discs([(1.0, 1.0)], [R], frozen=np.array([True]))
+    sim.add_disc((1.0, 1.0 + 2 * R + 1e-4), R, velocity=(0.0, -1.0), mass=M)
+    for _ in range(100):
+        sim.advance(100)
+        s = sim.snapshot()
+        if s.velocity[1, 1] > 0 and not len(s.contacts):
+            break
+    assert s.velocity[1, 1] == pytest.approx(e, abs=0.01)
+    assert (s.position[0] == (1.0, 1.0)).all() and (s.velocity[0] == 0).all()
+    assert s.frozen.tolist() == [True, False]
+
+
+def test_a_frozen_disc_cannot_be_given_a_velocity(make_sim):
+    sim = make_sim(config())
+    with pytest.raises(ValueError, match=r"velocities\[0\]: disc 0 is frozen"):
+        sim.add_discs([(0.0, 1.0)], [R], velocities=[(1.0, 0.0)], frozen=np.array([True]))
+
+
+def test_without_the_floor_a_disc_falls_through_y_0(make_sim):
+    sim = make_sim(config(domain={"floor": False}))
+    sim.add_disc((0.0, 0.1), R, mass=M)
+    sim.advance(20000)  # 0.2 s: y = 0.1 - g t^2 / 2 = -0.0962
+    s = sim.snapshot()
+    assert s.position[0, 1] == pytest.approx(0.1 - 0.5 * G * 0.2**2, abs=1e-6)
+    assert not s.floor and not len(s.contacts)
+
+
+def test_a_checkpoint_with_moving_walls_continues_bit_for_bit(make_sim, tmp_path, kernel_mode):
+    from taichi_pile.engine.simulation import Simulation
+
+    def world():
+        sim = make_sim(config(), capacity=12)
+        box(sim, 0.0, 0.0, 0.3, 0.4)
+        sim.add_wall((0.05, 0.2), (0.25, 0.2), centre=(0.15, 0.2), omega=2.0, remove_at=0.05)
+        sim.add_discs(np.c_[np.linspace(0.03, 0.27, 12), np.full(12, 0.1)], np.full(12, 0.01))
+        return sim
+
+    sim = world()
+    sim.advance(3000)
+    path = sim.save(tmp_path / "walls.npz")
+    sim.advance(4000)
+    expected = sim.snapshot()
+    resumed = Simulation.load(path)
+    resumed.advance(4000)
+    got = resumed.snapshot()
+    assert (got.position == expected.position).all()
+    assert (got.walls == expected.walls).all() and (got.wall_active == expected.wall_active).all()
+    assert not got.wall_active[4]
