@@ -207,3 +207,20 @@ def test_cli_export_and_its_errors(run, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "incomplete" in err[0]
     assert not (tmp_path / "p.pvd").exists()
+
+
+def test_vtk_feet_of_wall_contacts_lie_on_their_walls():
+    """A disc touching a vertical wall and the floor: the wall contact's line ends at the
+    closest point of the segment, the floor contact's at (x, 0)."""
+    from taichi_pile.io.export import vtk_mesh
+
+    contacts = Contacts(i=np.array([0, 0], np.int32), j=np.array([-1, -2], np.int32),
+                        normal_force=np.ones(2), tangential_force=np.zeros(2), overlap=np.full(2, 1e-5),
+                        static=np.ones(2, bool), delta_t=np.zeros(2))
+    snap = Snapshot(time=0.0, position=np.array([[0.99, R]]), velocity=np.zeros((1, 2)), angle=np.zeros(1),
+                    omega=np.zeros(1), radius=np.array([R]), mass=np.array([MASS]), order=np.zeros(1, np.int32),
+                    force=np.zeros((1, 2)), contacts=contacts, walls=np.array([[1.0, 0.0, 1.0, 0.5]]),
+                    wall_active=np.array([True]))
+    mesh = vtk_mesh(snap)
+    assert mesh.points[1, :2].tolist() == pytest.approx([0.99, 0.0], abs=1e-15)
+    assert mesh.points[2, :2].tolist() == pytest.approx([1.0, R], abs=1e-15)

@@ -25,7 +25,7 @@ def coordination(snap: Snapshot, core: np.ndarray | None = None, min_force: floa
     c = snap.contacts
     keep = np.ones(len(c), dtype=bool) if min_force is None else c.normal_force > min_force
     dd = keep & (c.j >= 0)
-    fl = keep & (c.j < 0)
+    fl = keep & (c.j == -1)  # the floor; walls are j <= -2
     z = np.zeros(snap.n_discs, dtype=np.int64)
     np.add.at(z, c.i[dd].astype(np.int64), 1)
     np.add.at(z, c.j[dd].astype(np.int64), 1)
@@ -38,6 +38,7 @@ def coordination(snap: Snapshot, core: np.ndarray | None = None, min_force: floa
         "distribution": {int(k): int(v) for k, v in zip(*np.unique(zp, return_counts=True))},
         "n_floor_discs": int((zf[pile] > 0).sum()),
         "floor_contacts": int(fl.sum()),
+        "wall_contacts": int((keep & (c.j <= -2)).sum()),
         "rattler_fraction": float(np.mean(zp <= 1)) if len(zp) else math.nan,
         "mean_with_floor": float((zp + zf[pile]).mean()) if len(zp) else math.nan,
     }
@@ -48,10 +49,10 @@ def coordination(snap: Snapshot, core: np.ndarray | None = None, min_force: floa
 
 
 def contact_modes(snap: Snapshot) -> dict[str, float]:
-    """Fractions of static (sticking) contacts: disc-disc, disc-floor and all."""
+    """Fractions of static (sticking) contacts: disc-disc, disc-floor and all (walls included)."""
     c = snap.contacts
     st = np.asarray(c.static, dtype=bool)
-    dd, fl = c.j >= 0, c.j < 0
+    dd, fl = c.j >= 0, c.j == -1
 
     def frac(m):
         return float(st[m].mean()) if m.any() else math.nan
@@ -131,7 +132,7 @@ def floor_pressure(snap: Snapshot, bin_width: float | None = None, centre: float
     dip_ratio = p(centre) / max(p) on a 3-bin moving average (below 1: a stress dip)."""
     ctx = PileContext.of(snap) if ctx is None else ctx
     c = snap.contacts
-    fl = c.j < 0
+    fl = c.j == -1  # the floor itself, not the walls
     pile = ctx.pile
     if not fl.any() or not pile.any():
         return {"x": [], "pressure": [], "total": 0.0, "max": math.nan, "x_max": math.nan,

@@ -65,7 +65,7 @@ def pile_mask(snap: Snapshot) -> np.ndarray:
     counts = np.bincount(labels, minlength=n)
     if counts.max() <= 1:
         on_floor = np.zeros(n, dtype=bool)
-        on_floor[c.i[c.j < 0].astype(np.int64)] = True
+        on_floor[c.i[c.j == -1].astype(np.int64)] = True
         return on_floor
     main = labels == np.argmax(counts)
     s = upper_envelope(snap, main)

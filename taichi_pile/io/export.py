@@ -12,8 +12,9 @@ Formats (`format=`):
     "vtk"          a VTU file a frame (written with meshio) and a PVD index of them (ParaView's
                    time series): `path` names the .pvd, the frames are <stem>_NNNNNN.vtu next to
                    it. Points 0..N-1 are the discs (point data id, radius, velocity, order,
-                   contacts); points N.. are the feet (x, 0, 0) of the floor contacts, with
-                   id = 0 and radius 0. The contact network is one line cell a contact with
+                   contacts); points N.. are the feet of the floor and wall contacts ((x, 0, 0)
+                   on the floor, the closest point of the segment on a wall), with id = 0 and
+                   radius 0. The contact network is one line cell a contact with
                    cell data normal_force, tangential_force, overlap and static (1 = sticking).
                    Draw the discs with "Point Gaussian" or a Glyph scaled by radius.
     "lammps-dump"  a LAMMPS text dump, all frames in one file (as `dump custom` with
@@ -211,6 +212,22 @@ def write_lammps_data(snap: Snapshot, path: str | Path, title: str = "taichi-pil
 # ---- VTK (meshio) and the PVD index --------------------------------------------------------------
 
 
+def _feet(snap: Snapshot, pos: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Where the boundary contacts `rows` touch: (x_i, 0) on the floor, the closest point of
+    the segment on wall w = -2 - j."""
+    c = snap.contacts
+    i = c.i[rows].astype(np.int64)
+    feet = np.column_stack([pos[i, 0], np.zeros(len(rows))])
+    on_wall = c.j[rows] <= -2
+    if on_wall.any():
+        seg = np.asarray(snap.walls, dtype=float)[-2 - c.j[rows][on_wall]]
+        a, b, x = seg[:, :2], seg[:, 2:], pos[i[on_wall]]
+        ab = b - a
+        s = np.clip(np.sum((x - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+        feet[on_wall] = a + s[:, None] * ab
+    return feet
+
+
 def vtk_mesh(snap: Snapshot):
     """One frame as a meshio.Mesh: the discs and the floor contacts' feet as points, the
     contacts as line cells (see the module docstring)."""
@@ -218,9 +235,9 @@ def vtk_mesh(snap: Snapshot):
 
     n = snap.n_discs
     c = snap.contacts
-    floor = np.flatnonzero(c.j < 0)
+    floor = np.flatnonzero(c.j < 0)  # the floor (j = -1) and the walls (j = -2 - w)
     pos = _num(snap.position)
-    feet = np.column_stack([pos[c.i[floor], 0], np.zeros(len(floor))]) if len(floor) else np.zeros((0, 2))
+    feet = _feet(snap, pos, floor)
     points = np.column_stack([np.vstack([pos, feet]), np.zeros(n + len(floor))])
     ends = np.asarray(c.j, dtype=np.int64).copy()
     ends[floor] = n + np.arange(len(floor))
