@@ -354,6 +354,12 @@ class Numerics:
         return 2 * self.max_contacts * 53 + 4 * self.max_neighbours + 64 + 400
 
 
+@dataclass(frozen=True)
+class Domain:
+    floor: bool = True                 # the floor y = 0
+    periodic_x: float = 0.0            # L > 0: x is periodic with period L on [0, L); 0: off
+
+
 # --------------------------------------------------------------------------------------------
 # The whole configuration
 # --------------------------------------------------------------------------------------------
@@ -375,6 +381,7 @@ class Config:
     deposition: Deposition = field(default_factory=Deposition)
     output: Output = field(default_factory=Output)
     numerics: Numerics = field(default_factory=Numerics)
+    domain: Domain = field(default_factory=Domain)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gravity", _vector2("gravity", self.gravity))

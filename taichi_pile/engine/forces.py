@@ -292,7 +292,7 @@ class ContactForces:
             a, b = i, j  # the pair as its owner a sees it
             if ti.static(self.full_lists):
                 a, b = ti.min(i, j), ti.max(i, j)
-            d = discs.position(a) - discs.position(b)
+            d = grid.separation(discs.position(a), discs.position(b))
             r_a, r_b = discs.radius[a], discs.radius[b]
             reach = r_a + r_b
             dist2 = d.dot(d)

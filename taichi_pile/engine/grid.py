@@ -13,10 +13,21 @@ memory. When the box needs more cells than the capacity, cells are hashed into t
 candidate's own cell is compared, so the result is the same, only slower. A disc whose list is
 full sets the overflow error; the host raises (never a silent drop).
 
+Periodic x (`period` = L > 0, a run-time field; 0: off): the grid spans [0, L) in x with
+nx = floor(L / cell) cells, each at least one cell size wide, and the cell indices wrap mod nx,
+so that the 3 x 3 scan meets the discs on the other side of x = L; in y the box follows the
+live discs as without it. Every pair vector is taken by the minimum image (`separation`), and
+`wrap` brings a disc that left [0, L) back to the other side. With fewer than 3 cells a pair
+could be met twice by the scan and a disc could touch two images of one partner: refused
+(`check_period`, when discs are added). With period = 0 every operation is the one of the
+open grid, so its results do not change by a bit.
+
 Every loop reads its trip count from the `rebuild_requested` flag, so the same funcs run inside the
 serial many-steps kernel and as guarded top-level parallel loops of the per-step kernel.
 """
 
+
+import math
 
 import taichi as ti
 
@@ -38,6 +49,7 @@ class NeighbourGrid:
         self.cell_capacity = max(4096, 8 * self.capacity)
         self.skin = ti.field(ti.f64, shape=())
         self.skin[None] = float(skin)
+        self.period = ti.field(ti.f64, shape=())  # L of the periodic x, 0: x is open
         self.errors = errors
         i32, f64 = ti.i32, ti.f64
         self.cell_xy = ti.Vector.field(2, i32, shape=self.capacity)
@@ -89,6 +101,10 @@ class NeighbourGrid:
             self.cell_size[None] = cell
             ext = self.hi[None] - self.lo[None]
             nx = ti.min(ext[0] / cell, 1e9) + 1.0
+            if self.period[None] > 0.0:  # x spans [0, L): cells of L / nx >= cell
+                nx = ti.max(ti.floor(self.period[None] / cell), 1.0)
+                self.lo[None][0] = 0.0
+                self.hi[None][0] = self.period[None]
             ny = ti.min(ext[1] / cell, 1e9) + 1.0
             self.nx[None] = ti.cast(nx, ti.i32)
             if nx * ny > self.cell_capacity:
@@ -107,6 +123,8 @@ class NeighbourGrid:
             cxy = ti.Vector([0, 0])  # a NaN or runaway disc: any cell in range, it meets no one
             if _finite(discs.position(i)):
                 cxy = ti.Vector([ti.cast(ti.floor(rel[0]), ti.i32), ti.cast(ti.floor(rel[1]), ti.i32)])
+                if self.period[None] > 0.0:
+                    cxy[0] = self._periodic_cell(discs.position(i)[0])
             self.cell_xy[i] = cxy
             b = self._bucket_of(cxy[0], cxy[1])
             self.bucket[i] = b
@@ -150,11 +168,14 @@ class NeighbourGrid:
         hashed = self.hashed[None]
         nx = self.nx[None]
         ny = self.n_cells[None] // ti.max(nx, 1)
+        periodic = self.period[None] > 0.0
         seen = ti.Vector([-1, -1, -1, -1, -1, -1, -1, -1, -1])
         count = 0
         for k in ti.static(range(9)):
             cx = cxy[0] + (k % 3) - 1
             cy = cxy[1] + (k // 3) - 1
+            if periodic:  # with nx < 3 two of the three columns are one: `seen` skips it
+                cx = (cx + nx) % nx
             inside = hashed == 1 or (cx >= 0 and cy >= 0 and cx < nx and cy < ny)
             b = -1
             if inside:
@@ -166,8 +187,10 @@ class NeighbourGrid:
             if b >= 0:
                 for s in range(self.cell_start[b], self.cell_start[b + 1]):
                     j = self.sorted_ids[s]
-                    if (j != i if ti.static(self.full) else j > i) and ti.abs(self.cell_xy[j][0] - cxy[0]) <= 1 and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
-                        d = xi - discs.position(j)
+                    dcx = ti.abs(self.cell_xy[j][0] - cxy[0])
+                    near_x = dcx <= 1 or (periodic and dcx >= nx - 1)  # columns 0 and nx-1 touch
+                    if (j != i if ti.static(self.full) else j > i) and near_x and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
+                        d = self.separation(xi, discs.position(j))
                         reach = ri + discs.radius[j] + self.skin[None]
                         if d.dot(d) < reach * reach:
                             if count < self.max_neighbours:
@@ -176,6 +199,53 @@ class NeighbourGrid:
                             else:
                                 self.errors.record(ERR_NEIGHBOUR_OVERFLOW, i, count + 1.0)
         self.n_neighbours[i] = count
+
+    @ti.func
+    def _periodic_cell(self, x):
+        """The column of a disc at x, in [0, nx): the column of its image in [0, L)."""
+        nx = self.nx[None]
+        c = ti.cast(ti.floor(self.wrapped_x(x) / (self.period[None] / nx)), ti.i32)
+        return ti.min(ti.max(c, 0), nx - 1)  # x / (L / nx) may round up to nx just below L
+
+    @ti.func
+    def separation(self, x_a, x_b):
+        """x_a - x_b, with the minimum image in x when x is periodic."""
+        d = x_a - x_b
+        if self.period[None] > 0.0:
+            d[0] -= self.period[None] * ti.round(d[0] / self.period[None])
+        return d
+
+    @ti.func
+    def wrapped_x(self, x):
+        """The image of x in [0, L) (x itself when x is open, or for a NaN or runaway disc)."""
+        L = self.period[None]
+        y = x
+        if L > 0.0 and (x < 0.0 or x >= L) and ti.abs(x) < 1e30:
+            y = x - L * ti.floor(x / L)  # exact for L <= x < 2 L, the disc that just left
+            if y >= L or y < 0.0:  # x a hair below 0, or below a multiple of L: rounding
+                y = 0.0
+        return y
+
+    @ti.func
+    def wrap(self, i, discs: ti.template()):
+        """Bring disc i back into [0, L) in x, moving x_build with it so that the rebuild
+        trigger (the distance moved since the last build) does not see the jump."""
+        x = discs.gear[i][0, 0]
+        if self.period[None] > 0.0 and (x < 0.0 or x >= self.period[None]):
+            y = self.wrapped_x(x)
+            discs.gear[i][0, 0] = y
+            discs.x_build[i][0] += y - x
+
+    def check_period(self, r_max: float) -> None:
+        """Refuse a periodic x too short for discs of radius up to r_max: it needs at least
+        3 cells of 2 r_max + skin, else a pair would be met twice and a disc could touch two
+        images of one partner (or itself)."""
+        L, cell = float(self.period[None]), 2.0 * r_max + float(self.skin[None])
+        if L > 0.0 and math.floor(L / cell) < 3:  # the build's nx, in the same f64 operations
+            raise ValueError(
+                f"domain.periodic_x = {L:g} m is too short for a disc of radius {r_max:g} m: the "
+                f"periodic x needs at least 3 neighbour cells of 2 R_max + skin = {cell:g} m, so "
+                f"periodic_x >= {3.0 * cell:g} m (or smaller discs)")
 
     @ti.func
     def count(self, i):

@@ -83,6 +83,7 @@ class DiscPlacement:
         self.deepest_disc = ti.field(ti.i32, shape=())
 
     def add(self, start: int, a: dict) -> None:
+        self.grid.check_period(max(float(a["radii"].max()), float(self.grid.r_max[None]) if start else 0.0))
         self._kernel_store(start, a["positions"], a["velocities"], a["radii"], a["masses"],
                            a["angles"], a["omegas"])
         self.discs.count = start + len(a["radii"])  # with d.n, set by _kernel_store
@@ -107,7 +108,7 @@ class DiscPlacement:
             d.mass[i] = mass[k]
             d.inertia[i] = 0.5 * mass[k] * radius[k] * radius[k]
             g = ti.Matrix.zero(ti.f64, 5, 2)
-            g[0, 0], g[0, 1] = pos[k, 0], pos[k, 1]
+            g[0, 0], g[0, 1] = self.grid.wrapped_x(pos[k, 0]), pos[k, 1]  # periodic x: its image in [0, L)
             g[1, 0], g[1, 1] = vel[k, 0] * dt, vel[k, 1] * dt
             d.gear[i] = g
             p = ti.Matrix.zero(ti.f64, 5, 1)
@@ -144,7 +145,7 @@ class DiscPlacement:
             for q in range(self.grid.count(a)):
                 b = self.grid.neighbour(a, q)
                 if b > a and b >= start:
-                    dab = d.position(b) - d.position(a)
+                    dab = self.grid.separation(d.position(b), d.position(a))
                     reach = d.radius[b] + d.radius[a]
                     if dab.dot(dab) < reach * reach:
                         k = b - start

@@ -89,6 +89,7 @@ class Simulation:
         self.materials.set(DISC, cfg.material)
         self.materials.set(FLOOR, cfg.floor_material)
         self.grid.skin[None] = cfg.numerics.skin
+        self.grid.period[None] = cfg.domain.periodic_x
 
     def reset(self, cfg: Config | None = None) -> "Simulation":
         """Empty the world and take the run-time values of cfg (materials, dt, gravity, skin,
@@ -246,6 +247,7 @@ class Simulation:
         for i in range(n):
             g = gear_predict(self.discs.gear[i])
             self.discs.gear[i] = g
+            self.grid.wrap(i, self.discs)  # periodic x: back into [0, L)
             if ti.static(self.rotation):
                 self.discs.gear_phi[i] = gear_predict(self.discs.gear_phi[i])
             moved = self.discs.position(i) - self.discs.x_build[i]
@@ -273,6 +275,7 @@ class Simulation:
             m = self.discs.mass[i]
             acc = g + self.discs.force[i] / m
             self.discs.gear[i] = gear_correct(self.discs.gear[i], half_dt2 * acc, c)
+            self.grid.wrap(i, self.discs)  # the corrector too may carry x past L: states stay in [0, L)
             if ti.static(self.rotation):
                 alpha = ti.Vector([self.discs.torque[i] / self.discs.inertia[i]])
                 self.discs.gear_phi[i] = gear_correct(self.discs.gear_phi[i], half_dt2 * alpha, c)
@@ -425,7 +428,7 @@ class Simulation:
     def _kernel_overlapping_disc(self, x: ti.f64, y: ti.f64, r: ti.f64) -> ti.i32:
         hit = -1
         for j in range(self.discs.n[None]):
-            d = ti.Vector([x, y]) - self.discs.position(j)
+            d = self.grid.separation(ti.Vector([x, y]), self.discs.position(j))
             reach = r + self.discs.radius[j]
             if d.dot(d) < reach * reach:
                 ti.atomic_max(hit, j)
