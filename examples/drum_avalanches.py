@@ -11,14 +11,18 @@ turns at omega (counter-clockwise). mu_s = 0.5, mu_d = 0.4, no rotation of the d
 paper's model); the drum's wall has mu_s = 1.0, mu_d = 0.9 so that the bed is carried up
 rather than sliding along the wall as a block.
 
+The regime is read two ways: analysis.drum's verdict on the free-surface angle, and the number
+of discs flowing (faster than 0.05 m/s relative to the drum) in each frame: none between the
+avalanches of an intermittent flow, always some in a continuous one.
+
 The configured drum turns from t = 0, so filling through the configuration would fill a
-turning drum. Instead the still drum is added with remove_at = T_SETTLE, and at T_SETTLE the
-same polygon is added again turning (a wall's motion starts when it is added,
-engine/walls.py); the still one is removed half a step later: the two coincide at the hand-over, and only the wall contacts' tangential
-history starts afresh. The run directory written (runs/drum_<rate>) holds the turning phase
-with the time counted from the start of the rotation, under a configuration whose drum turns
-from t = 0: so `taichi-pile movie runs/drum_slow --reference-frame drum` and `taichi-pile
-still` read it as an ordinary drum run.
+turning drum. Instead the still drum is added first, and at T_SETTLE the same polygon is added
+again turning (a wall's motion starts when it is added, engine/walls.py), the still one
+removed half a step later (its remove_at): the two coincide at the
+hand-over, and only the wall contacts' tangential history starts afresh. The run directory
+written (runs/drum_<rate>) holds the turning phase with the time counted from the start of the
+rotation, under a configuration whose drum turns from t = 0: so `taichi-pile movie
+runs/drum_slow --reference-frame drum` and `taichi-pile still` read it as an ordinary drum run.
 
 Writes runs/drum_<rate>/ (frames, final.npz, drum.json: the analysis), docs/drum_angle_<rate>.png,
 docs/drum.png (the slow drum during an avalanche) and movies/drum_slow.mp4.
@@ -48,7 +52,10 @@ N_DISCS, D_MIN, D_MAX = 220, 0.015, 0.025
 T_SETTLE = 2.0
 FRAME_EVERY = 0.05
 # rate name: (omega rad/s, turning time s, t_min of the analysis s)
-RATES = {"slow": (0.1, 40.0, 0.0), "fast": (2.0, 12.0, 3.0)}
+# (the slow drum needs 8 s to lift the settled bed to its first avalanche; the fast one's start-up is over by 3 s)
+RATES = {"slow": (0.1, 40.0, 8.0), "fast": (2.0, 12.0, 3.0)}
+# a disc flows when it moves faster than this relative to the drum (the bed carried by the drum: 0)
+FLOW_SPEED = 0.05
 WALL = {"mu_s": 1.0, "mu_d": 0.9}
 
 
@@ -124,11 +131,26 @@ def run_rate(name: str, omega: float, duration: float, out: Path) -> Path:
     return path
 
 
+def flowing_counts(run, omega: float, t_min: float) -> np.ndarray:
+    """The number of discs moving faster than FLOW_SPEED relative to the drum, in each frame from t_min on."""
+    counts = []
+    for k, t in enumerate(run.snapshots.times):
+        if t >= t_min:
+            s = run.snapshots[k]
+            rel = np.asarray(s.position, float) - CENTRE
+            v = np.asarray(s.velocity, float) - omega * np.stack([-rel[:, 1], rel[:, 0]], axis=1)
+            counts.append(int(np.sum(np.hypot(v[:, 0], v[:, 1]) > FLOW_SPEED)))
+    return np.array(counts)
+
+
 def analyse(name: str, omega: float, t_min: float, path: Path, docs: Path) -> dict:
     run = tp.load_run(path)
     res = analyze_drum(run.snapshots, centre=CENTRE, omega=omega, t_min=t_min)
     d = res.to_dict()
     d.update(omega=omega, t_min=t_min, froude=omega ** 2 * RADIUS / 9.81)
+    flow = flowing_counts(run, omega, t_min)
+    d.update(flowing_median=float(np.median(flow)), quiet_share=float(np.mean(flow == 0)),
+             flowing_share_10=float(np.mean(flow >= 10)))
     final = run.final  # how full the drum is: the discs' own area over the drum's
     d["disc_area_fraction"] = float(np.sum(np.pi * final.radius ** 2) / (np.pi * RADIUS ** 2))
     (path / "drum.json").write_text(json.dumps(d, indent=1))
@@ -137,7 +159,9 @@ def analyse(name: str, omega: float, t_min: float, path: Path, docs: Path) -> di
     print(f"[{name}] regime {res.regime}: {res.n_avalanches} avalanches; max stability "
           f"{res.max_stability:.1f} +- {res.max_stability_std:.1f} deg, repose {res.repose:.1f} +- "
           f"{res.repose_std:.1f} deg; mean angle {res.mean_angle:.1f} +- {res.angle_std:.1f} deg, "
-          f"spread (5-95 %) {res.spread:.1f} deg")
+          f"spread (5-95 %) {res.spread:.1f} deg; discs flowing (> {FLOW_SPEED} m/s relative to the drum): "
+          f"median {d['flowing_median']:.0f}, no disc in {100 * d['quiet_share']:.1f} % of the frames, 10 or more in "
+          f"{100 * d['flowing_share_10']:.1f} %; discs' area {100 * d['disc_area_fraction']:.1f} % of the drum's")
     return d
 
 
@@ -168,12 +192,12 @@ def main() -> None:
             t = 0.5 * (big["t_start"] + big["t_end"])
         else:
             t = None
-        tp.write_still(run, args.docs / "drum.png", time=t, width=900, colour_by="speed")
+        tp.write_still(run, args.docs / "drum.png", time=t, width=480, colour_by="speed")
         print(f"wrote {args.docs / 'drum.png'} (t = {t} s)")
         if not args.no_movie:
             w0 = time.perf_counter()
-            movie = tp.write_movie(run, "movies/drum_slow.mp4", fps=30, width=720, colour_by="speed",
-                                   reference_frame="drum")
+            movie = tp.write_movie(run, "movies/drum_slow.mp4", fps=30, width=640, colour_by="speed",
+                                   reference_frame="drum", quality=5.0)
             print(f"wrote {movie}: {movie.stat().st_size / 1e6:.1f} MB in {time.perf_counter() - w0:.1f} s")
 
 
