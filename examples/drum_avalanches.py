@@ -11,9 +11,10 @@ turns at omega (counter-clockwise). mu_s = 0.5, mu_d = 0.4, no rotation of the d
 paper's model); the drum's wall has mu_s = 1.0, mu_d = 0.9 so that the bed is carried up
 rather than sliding along the wall as a block.
 
-The regime is read two ways: analysis.drum's verdict on the free-surface angle, and the number
-of discs flowing (faster than 0.05 m/s relative to the drum) in each frame: none between the
-avalanches of an intermittent flow, always some in a continuous one.
+The regime is analysis.drum's: continuous when the flow never stops (some disc moves faster
+than 0.05 m/s relative to the drum in all but 2 % of the frames), avalanching when it stops
+between avalanches (the bed turns with the drum as a solid); the free-surface angle gives the
+avalanches, the maximum angle of stability and the angle of repose.
 
 The configured drum turns from t = 0, so filling through the configuration would fill a
 turning drum. Instead the still drum is added first, and at T_SETTLE the same polygon is added
@@ -42,7 +43,7 @@ import numpy as np
 
 import taichi_pile as tp
 from taichi_pile import geometry
-from taichi_pile.analysis.drum import analyze_drum
+from taichi_pile.analysis.drum import FLOW_SPEED, analyze_drum
 from taichi_pile.experiments.deposition import _manifest
 from taichi_pile.io.rundir import RunWriter
 from taichi_pile.viz.container_figures import plot_drum_angle, save_figure
@@ -54,8 +55,6 @@ FRAME_EVERY = 0.05
 # rate name: (omega rad/s, turning time s, t_min of the analysis s)
 # (the slow drum needs 8 s to lift the settled bed to its first avalanche; the fast one's start-up is over by 3 s)
 RATES = {"slow": (0.1, 40.0, 8.0), "fast": (2.0, 12.0, 3.0)}
-# a disc flows when it moves faster than this relative to the drum (the bed carried by the drum: 0)
-FLOW_SPEED = 0.05
 WALL = {"mu_s": 1.0, "mu_d": 0.9}
 
 
@@ -131,26 +130,11 @@ def run_rate(name: str, omega: float, duration: float, out: Path) -> Path:
     return path
 
 
-def flowing_counts(run, omega: float, t_min: float) -> np.ndarray:
-    """The number of discs moving faster than FLOW_SPEED relative to the drum, in each frame from t_min on."""
-    counts = []
-    for k, t in enumerate(run.snapshots.times):
-        if t >= t_min:
-            s = run.snapshots[k]
-            rel = np.asarray(s.position, float) - CENTRE
-            v = np.asarray(s.velocity, float) - omega * np.stack([-rel[:, 1], rel[:, 0]], axis=1)
-            counts.append(int(np.sum(np.hypot(v[:, 0], v[:, 1]) > FLOW_SPEED)))
-    return np.array(counts)
-
-
 def analyse(name: str, omega: float, t_min: float, path: Path, docs: Path) -> dict:
     run = tp.load_run(path)
     res = analyze_drum(run.snapshots, centre=CENTRE, omega=omega, t_min=t_min)
     d = res.to_dict()
     d.update(omega=omega, t_min=t_min, froude=omega ** 2 * RADIUS / 9.81)
-    flow = flowing_counts(run, omega, t_min)
-    d.update(flowing_median=float(np.median(flow)), quiet_share=float(np.mean(flow == 0)),
-             flowing_share_10=float(np.mean(flow >= 10)))
     final = run.final  # how full the drum is: the discs' own area over the drum's
     d["disc_area_fraction"] = float(np.sum(np.pi * final.radius ** 2) / (np.pi * RADIUS ** 2))
     (path / "drum.json").write_text(json.dumps(d, indent=1))
@@ -160,8 +144,8 @@ def analyse(name: str, omega: float, t_min: float, path: Path, docs: Path) -> di
           f"{res.max_stability:.1f} +- {res.max_stability_std:.1f} deg, repose {res.repose:.1f} +- "
           f"{res.repose_std:.1f} deg; mean angle {res.mean_angle:.1f} +- {res.angle_std:.1f} deg, "
           f"spread (5-95 %) {res.spread:.1f} deg; discs flowing (> {FLOW_SPEED} m/s relative to the drum): "
-          f"median {d['flowing_median']:.0f}, no disc in {100 * d['quiet_share']:.1f} % of the frames, 10 or more in "
-          f"{100 * d['flowing_share_10']:.1f} %; discs' area {100 * d['disc_area_fraction']:.1f} % of the drum's")
+          f"median {res.flowing_median:.0f}, none in {100 * res.quiet_fraction:.1f} % of the frames; "
+          f"discs' area {100 * d['disc_area_fraction']:.1f} % of the drum's")
     return d
 
 

@@ -309,3 +309,33 @@ def test_container_figures(tmp_path):
     files = write_container_figures(tmp_path, silo=[(d, st)], beverloo=fit, drum=res)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["drum_angle.png", "silo_beverloo.png", "silo_discharge_0.png"]
     assert all(iio.imread(f).shape[2] in (3, 4) for f in files)
+
+
+def test_flowing_discs_are_counted_relative_to_the_drum():
+    """Discs turning with the drum at omega about its centre do not flow; one sliding at
+    0.1 m/s against it does, and a glued disc never counts."""
+    from taichi_pile.analysis.drum import flowing_discs
+
+    centre, omega = np.array([0.0, 0.3]), 0.5
+    p = centre + np.array([[0.0, -0.2], [0.1, -0.15], [-0.1, -0.15], [0.05, -0.2]])
+    rel = p - centre
+    v = omega * np.stack([-rel[:, 1], rel[:, 0]], axis=1)
+    v[3] += (0.1, 0.0)
+    s = snap(p, frozen=np.array([False, False, True, False]))
+    s.velocity = v
+    assert flowing_discs(s, tuple(centre), omega) == 1
+    assert flowing_discs(s, tuple(centre), omega, speed=0.2) == 0
+
+
+def test_the_regime_follows_whether_the_flow_ever_stops():
+    """An angle that saws up and down: with frames where nothing flows between the drops it
+    is avalanching; with the flow never stopping (at most 2 % of the frames quiet) it is
+    continuous, whatever the angle does."""
+    t, a = sawtooth()
+    av = detect_avalanches(t, a)
+    quiet = np.where((np.arange(len(t)) % 100) < 50, 0, 20)  # half the frames at rest
+    assert drum_statistics(AngleSeries(t, a, 0 * t, 0 * t), av, flowing=quiet).regime == "avalanching"
+    always = np.full(len(t), 20)
+    always[:10] = 0  # 1 % quiet
+    res = drum_statistics(AngleSeries(t, a, 0 * t, 0 * t), av, flowing=always)
+    assert res.regime == "continuous" and res.quiet_fraction == pytest.approx(10 / len(t)) and res.flowing_median == 20

@@ -20,6 +20,11 @@ import numpy as np
 from ..io.snapshot import Snapshot
 
 REGIMES = ("avalanching", "continuous", "undetermined")
+# A disc flows when it moves faster than this (m/s) relative to the drum's rigid rotation; the
+# flow is continuous when at most QUIET_CONTINUOUS of the frames have no disc flowing (an
+# intermittent flow stops between its avalanches: the bed turns with the drum as a solid).
+FLOW_SPEED = 0.05
+QUIET_CONTINUOUS = 0.02
 
 
 @dataclass
@@ -222,8 +227,13 @@ class DrumAnalysis:
     complete avalanches (the maximum angle of stability); repose, repose_std: of the angles
     after them (the angle of repose after an avalanche); NaN without avalanches. mean_angle,
     angle_std: of the whole series (the dynamic angle of a continuous flow). spread: the 5-95
-    percentile range of the angle. regime: "avalanching" (at least one complete avalanche),
-    "continuous" (none, and spread within `band`), "undetermined" (none, the angle wanders).
+    percentile range of the angle. quiet_fraction: the fraction of frames in which no disc
+    flows (flowing_discs; NaN when the frames were not given), flowing_median: the median number
+    of discs flowing in a frame. regime, when the flow is known: "continuous" (the flow never
+    stops: quiet_fraction <= QUIET_CONTINUOUS, whatever the angle does), "avalanching" (it
+    stops between complete avalanches), "undetermined" (it stops, with no complete avalanche);
+    from the angle alone: "avalanching" (a complete avalanche), "continuous" (none, and the
+    spread within `band`), "undetermined" (none, the angle wanders).
     """
 
     series: AngleSeries
@@ -239,6 +249,8 @@ class DrumAnalysis:
     angle_std: float
     spread: float
     regime: str
+    quiet_fraction: float = math.nan
+    flowing_median: float = math.nan
 
     @property
     def n_avalanches(self) -> int:
@@ -259,9 +271,23 @@ def _mean_std(v: list[float]) -> tuple[float, float]:
     return float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
 
 
+def flowing_discs(snap: Snapshot, centre: tuple[float, float] | None = None, omega: float = 0.0,
+                  speed: float = FLOW_SPEED) -> int:
+    """How many mobile discs move faster than `speed` (m/s) relative to the drum turning at
+    omega about centre (a disc carried by the drum as part of a solid bed moves at 0)."""
+    mobile = ~np.asarray(snap.frozen, dtype=bool)
+    v = np.asarray(snap.velocity, dtype=float)[mobile]
+    if centre is not None and omega:
+        rel = np.asarray(snap.position, dtype=float)[mobile] - np.asarray(centre, dtype=float)
+        v = v - omega * np.stack([-rel[:, 1], rel[:, 0]], axis=1)
+    return int(np.sum(np.hypot(v[:, 0], v[:, 1]) > speed))
+
+
 def drum_statistics(series: AngleSeries, avalanches: list[Avalanche], threshold: float = 2.0,
-                    band: float | None = None) -> DrumAnalysis:
-    """DrumAnalysis of an angle series and its avalanches (band defaults to the threshold)."""
+                    band: float | None = None, flowing: np.ndarray | None = None) -> DrumAnalysis:
+    """DrumAnalysis of an angle series and its avalanches (band defaults to the threshold);
+    flowing: the number of discs flowing in each frame (flowing_discs), which decides the
+    regime when given."""
     band = threshold if band is None else float(band)
     a = series.angles[~np.isnan(series.angles)]
     sign = _sign(series.angles)
@@ -274,14 +300,19 @@ def drum_statistics(series: AngleSeries, avalanches: list[Avalanche], threshold:
         spread = float(np.percentile(mag, 95) - np.percentile(mag, 5))
     else:
         mean = sd = spread = math.nan
-    if done:
+    quiet, median = math.nan, math.nan
+    if flowing is not None and len(flowing):
+        flowing = np.asarray(flowing)
+        quiet, median = float(np.mean(flowing == 0)), float(np.median(flowing))
+        regime = "continuous" if quiet <= QUIET_CONTINUOUS else "avalanching" if done else "undetermined"
+    elif done:
         regime = "avalanching"
     elif len(mag) and spread <= band:
         regime = "continuous"
     else:
         regime = "undetermined"
     return DrumAnalysis(series, avalanches, float(threshold), band, sign, ms, ms_sd, rp, rp_sd, mean, sd, spread,
-                        regime)
+                        regime, quiet, median)
 
 
 def analyze_drum(frames: Sequence[Snapshot], centre: tuple[float, float] | None = None, omega: float = 0.0,
@@ -290,13 +321,22 @@ def analyze_drum(frames: Sequence[Snapshot], centre: tuple[float, float] | None 
     """The drum analysis of a snapshot series: the free-surface angle of every frame from t_min
     on (the start-up before it is left out), the avalanches (detect_avalanches), the size of
     each (moved_discs between its first and last frame, apart from the rotation by omega about
-    centre), and the statistics (drum_statistics). surface_kw go to free_surface_angle."""
+    centre), the discs flowing in each frame (flowing_discs), and the statistics
+    (drum_statistics). surface_kw go to free_surface_angle."""
     keep = [k for k in range(len(frames)) if float(_time(frames, k)) >= t_min]
-    series = surface_angles((frames[k] for k in keep), **surface_kw)  # one frame in memory at a time
+    flowing = np.zeros(len(keep), dtype=np.int64)
+
+    def angles_counting_flow():  # one frame in memory at a time
+        for n, k in enumerate(keep):
+            snap = frames[k]
+            flowing[n] = flowing_discs(snap, centre, omega)
+            yield snap
+
+    series = surface_angles(angles_counting_flow(), **surface_kw)
     avalanches = detect_avalanches(series.times, series.angles, threshold, rise)
     for v in avalanches:
         v.size = int(len(moved_discs(frames[keep[v.frame_start]], frames[keep[v.frame_end]], centre, omega, move)))
-    return drum_statistics(series, avalanches, threshold, band)
+    return drum_statistics(series, avalanches, threshold, band, flowing)
 
 
 def _time(frames: Sequence[Snapshot], k: int) -> float:
