@@ -384,8 +384,6 @@ class Deposition:
         _positive(f"{prefix}.settle_check", self.settle_check)
         _positive(f"{prefix}.max_wait", self.max_wait)
         _non_negative(f"{prefix}.final_settle_max", self.final_settle_max)
-        if self.drop_point[1] <= self.diameters.largest / 2:
-            _fail(f"{prefix}.drop_point", f"h0 = {self.drop_point[1]} must be above the largest radius")
 
     def mass_of(self, radius: float) -> float:
         if self.density is None:
@@ -669,6 +667,10 @@ class Config:
         _integer("seed", self.seed, 0)
         _one_of("arch", self.arch, ("cpu", "cuda", "gpu", "vulkan", "metal"))
         self.deposition.validate()
+        dep = self.deposition
+        if self.domain.floor and dep.drop_point[1] <= dep.diameters.largest / 2:
+            _fail("deposition.drop_point", f"h0 = {dep.drop_point[1]} must be above the largest radius "
+                  f"(a disc released there would start in the floor)")
         self.output.validate()
         self.numerics.validate()
         for k, wall in enumerate(self.walls):
