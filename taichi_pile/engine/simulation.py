@@ -1,8 +1,9 @@
-"""Simulation: owns the disc state, the grid, the contact table and the forces, and is the only
-place that knows the order of the phases of a time step:
+"""Simulation: owns the disc state, the grid, the walls, the contact table and the forces, and
+is the only place that knows the order of the phases of a time step:
 
-    predict (Gear)  ->  rebuild neighbour lists if a disc moved skin/2  ->  contact forces at
-    the predicted state (modes and delta_t updated there)  ->  correct (Gear), stability index
+    predict (Gear; the walls moved to the same time)  ->  rebuild the neighbour and wall lists
+    if a disc or a wall moved skin/2  ->  contact forces at the predicted state (modes and
+    delta_t updated there)  ->  correct (Gear; glued discs stay), stability index
 
 Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` time steps inside
 one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
@@ -11,10 +12,10 @@ whose phases are parallel loops over discs (large systems, GPUs) with full neigh
 disc sums the forces on itself, a pair is evaluated from its owner's side so both discs get the
 same numbers, and no float atomics are needed. Both are deterministic.
 
-The module is long (about 470 lines) for one reason: a Taichi kernel is a method of the
+The module is long (about 620 lines) for one reason: a Taichi kernel is a method of the
 data-oriented object that owns the fields it touches, so the kernels that add discs, step,
 and read back live with the Simulation that owns every field. The physics is in forces.py and
-laws.py, the neighbour search in grid.py, the error messages in errors.py.
+laws.py, the neighbour search in grid.py, the walls in walls.py, the error messages in errors.py.
 """
 
 
