@@ -1,10 +1,10 @@
 """Silo discharge through orifices of several widths, and the 2D Beverloo law fitted to them.
 
     python examples/silo_discharge.py                       # -> runs/silo_discharge/, docs/silo*.png
-    python examples/silo_discharge.py --widths 4 5 6 7 8 --discs 500 --out runs/silo_discharge
+    python examples/silo_discharge.py --widths 4 5 6 7 8 9 10 --discs 600 --silo-width 0.9
 
 For each orifice width D (given in mean disc diameters d) one flat-bottomed silo
-(container.kind = "silo": 0.6 m = 20 d wide, walls 1.3 m high, its floor 1.5 m above the
+(container.kind = "silo": 0.9 m = 30 d wide, walls 1.3 m high, its floor 1.5 m above the
 floor y = 0, the orifice in the middle closed by a gate) is filled with `--discs` discs placed
 in rows inside it (a few mm apart, so no disc starts in contact; `lattice`) and left to fall
 and settle under gravity for `--open-at` s; the gate is then removed (container.open_at) and the
@@ -12,7 +12,9 @@ discharge is followed in snapshots every `--frame` s. Discs leave through the or
 1.5 m onto the floor below, where their heap stays well under the silo. One Simulation
 serves every width (Simulation.reset: the kernels are compiled once). A run stops when no
 disc has crossed the orifice for `--quiet` s (the silo has emptied down to its dead zones, or
-an arch has clogged the orifice) or `--t-max` s after the opening.
+an arch has clogged the orifice) or `--t-max` s after the opening. A run that clogged before
+`--min-fraction` of the filled silo was out is reported but left out of the fit; a later clog
+leaves the steady window (a share of what did come out) in the flow before it.
 
 The discs are nearly monodisperse, diameters uniform in 0.027-0.033 m (d = 0.03 m; the spread
 keeps them from crystallising, which in 2D makes the flow intermittent), of areal density
@@ -46,7 +48,7 @@ from taichi_pile.viz.container_figures import plot_beverloo, plot_discharge, sav
 D_MIN, D_MAX = 0.027, 0.033
 D_MEAN = 0.5 * (D_MIN + D_MAX)
 DENSITY = 0.05 / (math.pi * 0.015**2)  # kg/m^2: the paper's 0.05 kg for the mean disc
-SILO = {"width": 0.6, "height": 1.3, "bottom": 1.5}
+SILO = {"width": 0.9, "height": 1.3, "bottom": 1.5}  # width: --silo-width
 
 
 def config(orifice: float, n_discs: int, open_at: float, seed: int) -> tp.Config:
@@ -115,7 +117,10 @@ def run_width(ratio: float, args, sim=None) -> dict:
     p = last.position
     mobile = ~np.asarray(last.frozen, dtype=bool)
     # an arch: discs at rest right above the orifice when the flow has stopped
-    over = mobile & (p[:, 1] > level) & (p[:, 1] < level + 2 * D_MEAN) & (np.abs(p[:, 0]) < 0.5 * width)
+    # (a disc whose centre lies over the opening, more than a radius from its edges, can only be
+    # held there by an arch; the dead zones' slopes start at the edges)
+    over = (mobile & (p[:, 1] > level) & (p[:, 1] < level + 0.5 * width + 2 * D_MEAN)
+            & (np.abs(p[:, 0]) < 0.5 * (width - D_MEAN)))
     stopped = last.time - last_change > args.quiet
     res = {
         "ratio": ratio, "orifice_m": width, "n_discs": args.discs,
@@ -143,18 +148,22 @@ def still(frames, d, path: Path, width_px: int = 900) -> None:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--widths", type=float, nargs="+", default=[4, 5, 6, 7, 8], help="D / d")
-    ap.add_argument("--discs", type=int, default=500)
+    ap.add_argument("--widths", type=float, nargs="+", default=[4, 5, 6, 7, 8, 9, 10], help="D / d")
+    ap.add_argument("--discs", type=int, default=600)
+    ap.add_argument("--silo-width", type=float, default=SILO["width"], help="m")
+    ap.add_argument("--min-fraction", type=float, default=0.5,
+                    help="runs that discharged less of the filled silo (an early clog) stay out of the fit")
     ap.add_argument("--open-at", type=float, default=1.2, help="s: the settling time before the gate opens")
     ap.add_argument("--frame", type=float, default=0.01, help="s between snapshots")
     ap.add_argument("--quiet", type=float, default=0.5, help="s without a crossing that end a run")
     ap.add_argument("--t-max", type=float, default=12.0, help="s of discharge at most")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--still", type=float, default=6, help="D / d of the run drawn in docs/silo.png")
+    ap.add_argument("--still", type=float, default=8, help="D / d of the run drawn in docs/silo.png")
     ap.add_argument("--out", default="runs/silo_discharge")
     ap.add_argument("--docs", default="docs")
     args = ap.parse_args(argv)
     out, docs = Path(args.out), Path(args.docs)
+    SILO["width"] = args.silo_width
     out.mkdir(parents=True, exist_ok=True)
     docs.mkdir(parents=True, exist_ok=True)
 
@@ -173,7 +182,10 @@ def main(argv=None):
         r.pop("frames")
         runs.append(r)
 
-    ok = [r for r in runs if math.isfinite(r["res"]["rate_kg_s"])]
+    ok = [r for r in runs if math.isfinite(r["res"]["rate_kg_s"]) and r["res"]["fraction"] >= args.min_fraction]
+    left_out = [r["res"] for r in runs if r not in ok]
+    for r in runs:
+        r["res"]["in_fit"] = r in ok
     D = np.array([r["res"]["orifice_m"] for r in ok])
     W = np.array([r["res"]["rate_kg_s"] for r in ok])
     sig = np.array([r["res"]["rate_error_kg_s"] for r in ok])
@@ -188,6 +200,10 @@ def main(argv=None):
         print(f"Beverloo (unweighted): C = {fit_u.C:.2f} +- {fit_u.C_error:.2f}, k = {fit_u.k:.2f} +- "
               f"{fit_u.k_error:.2f}, rel. residual {fit_u.relative_residual:.3f}")
         ax = plot_beverloo(fit, title=f"2D Beverloo law, {args.discs} discs, d = {1000 * d_mean:.1f} mm")
+        if left_out:
+            ax.plot([r["orifice_m"] for r in left_out], [r["rate_kg_s"] for r in left_out], "x", color="0.4",
+                    label=f"clogged before {100 * args.min_fraction:.0f} % was out (left out)")
+            ax.legend(loc="upper left", fontsize=8)
         save_figure(ax, docs / "silo_beverloo.png", dpi=120)
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
