@@ -48,7 +48,7 @@ from taichi_pile.viz.container_figures import plot_beverloo, plot_discharge, sav
 D_MIN, D_MAX = 0.027, 0.033
 D_MEAN = 0.5 * (D_MIN + D_MAX)
 DENSITY = 0.05 / (math.pi * 0.015**2)  # kg/m^2: the paper's 0.05 kg for the mean disc
-SILO = {"width": 0.9, "height": 1.3, "bottom": 1.5}  # width: --silo-width
+SILO = {"width": 0.9, "height": 2.3, "bottom": 1.5}  # width: --silo-width
 
 
 def config(orifice: float, n_discs: int, open_at: float, seed: int) -> tp.Config:
@@ -108,11 +108,13 @@ def run_width(ratio: float, args, sim=None) -> dict:
             last_count, last_change = below, t
         if t > args.open_at and (t - last_change > args.quiet or t - args.open_at > args.t_max):
             break
+        if below >= args.stop_fraction * len(rad):  # the rest would drain a shallow bed
+            break
     wall = time.perf_counter() - t0
     ke_open = frames[0].kinetic_energy()  # the settled silo, one frame before the gate goes
     orifice = Orifice(y=level, x_min=-0.5 * width, x_max=0.5 * width)
     d = discharge(frames, orifice)
-    st = steady_rate(d)
+    st = steady_rate(d, *args.window)
     last = frames[-1]
     p = last.position
     mobile = ~np.asarray(last.frozen, dtype=bool)
@@ -148,12 +150,15 @@ def still(frames, d, path: Path, width_px: int = 900) -> None:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--widths", type=float, nargs="+", default=[4, 5, 6, 7, 8, 9, 10], help="D / d")
-    ap.add_argument("--discs", type=int, default=600)
+    ap.add_argument("--widths", type=float, nargs="+", default=[6, 7, 8, 9, 10], help="D / d")
+    ap.add_argument("--discs", type=int, default=1400)
+    ap.add_argument("--stop-fraction", type=float, default=0.6, help="stop once this share of the discs is out")
+    ap.add_argument("--window", type=float, nargs=2, default=[0.15, 0.85],
+                    help="the steady window: shares of the discharged mass (steady_rate lo, hi)")
     ap.add_argument("--silo-width", type=float, default=SILO["width"], help="m")
     ap.add_argument("--min-fraction", type=float, default=0.5,
                     help="runs that discharged less of the filled silo (an early clog) stay out of the fit")
-    ap.add_argument("--open-at", type=float, default=1.2, help="s: the settling time before the gate opens")
+    ap.add_argument("--open-at", type=float, default=1.5, help="s: the settling time before the gate opens")
     ap.add_argument("--frame", type=float, default=0.01, help="s between snapshots")
     ap.add_argument("--quiet", type=float, default=0.5, help="s without a crossing that end a run")
     ap.add_argument("--t-max", type=float, default=12.0, help="s of discharge at most")
