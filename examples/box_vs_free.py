@@ -127,6 +127,17 @@ def measure(run: tp.Run) -> dict:
     return out
 
 
+def shrink_png(path: Path) -> None:
+    """Re-save a PNG with an adaptive 256-colour palette (a third of the size for the
+    repository), as examples/readme_stills.py does."""
+    try:
+        from PIL import Image
+    except ImportError:
+        return
+    Image.open(path).convert("RGB").quantize(colors=256, method=Image.Quantize.FASTOCTREE,
+                                             dither=Image.Dither.NONE).save(path, optimize=True)
+
+
 def still(free: tp.Run, box: tp.Run, path: Path, width: int = 900) -> None:
     """Both final piles at one scale: the view frames the free pile and the box (discs and
     walls) together, and each half of the picture is drawn with it."""
@@ -139,6 +150,7 @@ def still(free: tp.Run, box: tp.Run, path: Path, width: int = 900) -> None:
             for r, name in ((free, "free pile"), (box, "box, 0.8 m wide"))]
     gap = np.full((imgs[0].shape[0], 6, 3), 255, dtype=np.uint8)
     write_png(np.concatenate([imgs[0], gap, imgs[1]], axis=1), path)
+    shrink_png(path)
 
 
 def main(argv=None):

@@ -138,6 +138,17 @@ def run_width(ratio: float, args, sim=None) -> dict:
     return {"res": res, "discharge": d, "steady": st, "frames": frames, "sim": sim}
 
 
+def shrink_png(path: Path) -> None:
+    """Re-save a PNG with an adaptive 256-colour palette (a third of the size for the
+    repository), as examples/readme_stills.py does."""
+    try:
+        from PIL import Image
+    except ImportError:
+        return
+    Image.open(path).convert("RGB").quantize(colors=256, method=Image.Quantize.FASTOCTREE,
+                                             dither=Image.Dither.NONE).save(path, optimize=True)
+
+
 def still(frames, d, path: Path, width_px: int = 900) -> None:
     """The frame half-way through the discharge (half of the finally discharged mass out)."""
     from taichi_pile.viz.movie import write_png
@@ -146,6 +157,7 @@ def still(frames, d, path: Path, width_px: int = 900) -> None:
     snap = frames[min(k, len(frames) - 1)]
     img = tp.render(snap, width=width_px, height=int(width_px * 1.1), colour_by="speed")
     write_png(img, path)
+    shrink_png(path)
 
 
 def main(argv=None):
