@@ -7,6 +7,11 @@ the grid never touches a record. The table is double-buffered: at each force eva
 reads its records from buffer `parity` and writes the contacts that are still closed into
 buffer 1 - parity; a contact that opened is simply not written again, which deletes it.
 A disc that would need more slots sets the overflow error (never a silent drop).
+
+What the history needs (partner, mode, delta_t, the previous v_t, and with rotation the rolling
+spring) is written at every evaluation; what only a snapshot reads (F_n, F_t, the overlap) only
+when `record` is set, which the stepping kernels do for the last step of every advance: that
+is a third of the table's traffic, the engine's bottleneck in a large dense bed.
 """
 
 
@@ -19,9 +24,10 @@ DYNAMIC = 1
 
 @ti.data_oriented
 class ContactTable:
-    def __init__(self, capacity: int, max_contacts: int):
+    def __init__(self, capacity: int, max_contacts: int, rotation: bool = True):
         self.capacity = int(capacity)
         self.max_contacts = int(max_contacts)
+        self.rotation = rotation  # without it the rolling spring stays 0 and is never written
         shape = (2, self.capacity, self.max_contacts)
         self.partner = ti.field(ti.i32)
         self.mode = ti.field(ti.i8)
@@ -37,6 +43,7 @@ class ContactTable:
             ti.root.dense(ti.ijk, shape).place(f)
         self.count = ti.field(ti.i32, shape=(2, self.capacity))
         self.parity = ti.field(ti.i32, shape=())  # the buffer holding the current records
+        self.record = ti.field(ti.i32, shape=())  # 1: write the forces and overlap too
 
     @ti.func
     def find(self, buf, i, j):
@@ -54,10 +61,12 @@ class ContactTable:
         self.mode[buf, i, q] = ti.cast(mode, ti.i8)
         self.delta_t[buf, i, q] = delta_t
         self.vt_prev[buf, i, q] = vt
-        self.rolling[buf, i, q] = rolling
-        self.normal_force[buf, i, q] = fn
-        self.tangential_force[buf, i, q] = ft
-        self.overlap[buf, i, q] = overlap
+        if ti.static(self.rotation):
+            self.rolling[buf, i, q] = rolling
+        if self.record[None]:
+            self.normal_force[buf, i, q] = fn
+            self.tangential_force[buf, i, q] = ft
+            self.overlap[buf, i, q] = overlap
 
     def read(self, n: int) -> dict[str, np.ndarray]:
         """The current records of the first n discs as flat arrays (snapshot times only)."""

@@ -25,6 +25,7 @@ class PhaseProfiler:
         then `steps` timed; seconds per phase, and the neighbour rebuilds among them."""
         sim = self.sim
         phases = dict(zip(PHASES, (sim._phase_predict, sim._phase_build, sim._phase_forces, sim._phase_correct)))
+        sim.table.record[None] = int(steps == 0)
         for phase in phases.values():
             self._kernel_phase(phase)
         self._kernel_flip()
@@ -32,7 +33,8 @@ class PhaseProfiler:
         seconds = dict.fromkeys(PHASES, 0.0)
         builds = sim.neighbour_builds
         ti.sync()
-        for _ in range(int(steps)):
+        for k in range(int(steps)):
+            sim.table.record[None] = int(k + 1 == steps)  # as in advance(): the last step's forces
             for name, phase in phases.items():
                 t0 = time.perf_counter()
                 self._kernel_phase(phase)

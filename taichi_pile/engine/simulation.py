@@ -73,7 +73,7 @@ class Simulation:
         self.discs = DiscState(self.capacity)
         full = mode == "parallel"  # per-disc force sums: deterministic, no atomics
         self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors, full)
-        self.table = ContactTable(self.capacity, num.max_contacts)
+        self.table = ContactTable(self.capacity, num.max_contacts, cfg.rotation)
         self.walls = WallSet(self.capacity, self.errors)
         self._wall_materials: list = []  # the distinct wall materials, from FIRST_WALL_MATERIAL on
         self._clock = ti.field(ti.i64, shape=())  # the kernels' copy of the step count
@@ -303,6 +303,7 @@ class Simulation:
                                  mode: ti.types.ndarray(), delta_t: ti.types.ndarray(),
                                  f_n: ti.types.ndarray(), f_t: ti.types.ndarray(), overlap: ti.types.ndarray()):
         p = self.table.parity[None]
+        self.table.record[None] = 1  # the snapshot's forces, as a recorded step left them
         ti.loop_config(serialize=True)  # slots in the snapshot's order
         for k in range(owner.shape[0]):
             i = owner[k]
@@ -383,6 +384,7 @@ class Simulation:
         n = self.discs.n[None]
         done = 0
         while done < steps:
+            self.table.record[None] = ti.cast(done + 1 == steps, ti.i32)  # the last step's forces, for snapshots
             self._step(n)
             self.table.parity[None] = 1 - self.table.parity[None]
             done += 1
@@ -391,8 +393,9 @@ class Simulation:
         return done
 
     @ti.kernel
-    def _kernel_step_parallel(self):
+    def _kernel_step_parallel(self, record: ti.i32):
         n = self.discs.n[None]
+        self.table.record[None] = record
         self._step(n)
         self.table.parity[None] = 1 - self.table.parity[None]
 
@@ -422,16 +425,29 @@ class Simulation:
                 k = int(self._kernel_steps_serial(chunk))
                 done += k
                 self._steps += k
-                if k < chunk:
+                if k < chunk:  # stopped by an error in its last step, whose forces were not recorded
+                    self._kernel_forget_forces()
                     break
         else:
             check_every = 256
             for k in range(steps):
-                self._kernel_step_parallel()
+                # the forces are recorded at the last step, and before every error check (an
+                # error stops the run there)
+                self._kernel_step_parallel(int(k + 1 == steps or (k + 1) % check_every == 0))
                 self._steps += 1
                 if (k + 1) % check_every == 0 and self.errors.code[None] != 0:
                     break
         self._check()
+
+    @ti.kernel
+    def _kernel_forget_forces(self):
+        """NaN for the current records' forces and overlaps: those of a step not recorded."""
+        p = self.table.parity[None]
+        for i in range(self.discs.n[None]):
+            for q in range(self.table.count[p, i]):
+                self.table.normal_force[p, i, q] = ti.math.nan
+                self.table.tangential_force[p, i, q] = ti.math.nan
+                self.table.overlap[p, i, q] = ti.math.nan
 
     def profile(self, steps: int) -> dict:
         """Advance 1 + `steps` steps phase by phase, timing each (engine/profile.py): the same
