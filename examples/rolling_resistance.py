@@ -39,6 +39,11 @@ def config(mu_r: float, args) -> tp.Config:
                                output={"snapshot_every": 0.05, "movie": False})
 
 
+def fmt(v, spec: str) -> str:
+    """A number for the table; None (NaN in the analysis) as "-"."""
+    return "-" if v is None else format(v, spec)
+
+
 def one_run(mu_r: float, args, out: Path) -> dict:
     path = out / f"mu_r_{mu_r:g}"
     row = {"mu_r": mu_r, "law": args.law if mu_r > 0 else "none", "path": str(path)}
@@ -77,11 +82,15 @@ def figure(rows: list[dict], out: Path, path: Path, args) -> None:
     grid = fig.add_gridspec(2, max(2, len(ok)))
     ax = fig.add_subplot(grid[0, :])
     mu = [r["mu_r"] for r in ok]
-    ax.plot(mu, [r["angle"] for r in ok], "o-", label="mean of both flanks")
-    ax.plot(mu, [r["angle_left"] for r in ok], "v", alpha=0.6, label="left flank")
-    ax.plot(mu, [r["angle_right"] for r in ok], "^", alpha=0.6, label="right flank")
+
+    def col(key):
+        return [np.nan if r[key] is None else r[key] for r in ok]
+
+    ax.plot(mu, col("angle"), "o-", label="mean of both flanks")
+    ax.plot(mu, col("angle_left"), "v", alpha=0.6, label="left flank")
+    ax.plot(mu, col("angle_right"), "^", alpha=0.6, label="right flank")
     for r in ok:
-        ax.annotate(f"{r['n_apart']} apart", (r["mu_r"], r["angle"]), textcoords="offset points",
+        ax.annotate(f"{r['n_apart']} apart", (r["mu_r"], r["angle"] or 0.0), textcoords="offset points",
                     xytext=(6, -12), fontsize=8)
     ax.set_xlabel(f"rolling resistance mu_r ({args.law}; 0: none)")
     ax.set_ylabel("angle of repose (deg)")
@@ -121,8 +130,8 @@ def main(argv=None):
         if r["status"] != "ran":
             print(f"{r['mu_r']:6g} stopped: {r['error']}")
             continue
-        print(f"{r['mu_r']:6g} {r['angle_left']:7.1f}/{r['angle_right']:<8.1f} {r['angle']:6.1f} "
-              f"{r['packing']:8.3f} {r['z_core']:7.2f} {r['n_apart']:6d} {r['wall_s']:7.0f}")
+        print(f"{r['mu_r']:6g} {fmt(r['angle_left'], '7.1f')}/{fmt(r['angle_right'], '<8.1f')} {fmt(r['angle'], '6.1f')} "
+              f"{fmt(r['packing'], '8.3f')} {fmt(r['z_core'], '7.2f')} {r['n_apart']:6d} {fmt(r['wall_s'], '7.0f')}")
     if any(r["status"] == "ran" for r in rows) and args.figure:
         figure(rows, out, Path(args.figure), args)
         print(f"wrote {args.figure}")
