@@ -77,9 +77,10 @@ def figure(rows: list[dict], out: Path, path: Path, args) -> None:
     from matplotlib.figure import Figure
 
     ok = [r for r in rows if r["status"] == "ran"]
-    fig = Figure(figsize=(11.0, 6.5), layout="constrained")
+    n_rows = (len(ok) + 1) // 2
+    fig = Figure(figsize=(11.0, 3.6 + 2.0 * n_rows), layout="constrained")
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(2, max(2, len(ok)))
+    grid = fig.add_gridspec(1 + n_rows, 2, height_ratios=[1.6] + [1.0] * n_rows)
     ax = fig.add_subplot(grid[0, :])
     mu = [r["mu_r"] for r in ok]
 
@@ -92,18 +93,23 @@ def figure(rows: list[dict], out: Path, path: Path, args) -> None:
     for r in ok:
         ax.annotate(f"{r['n_apart']} apart", (r["mu_r"], r["angle"] or 0.0), textcoords="offset points",
                     xytext=(6, -12), fontsize=8)
-    ax.set_xlabel(f"rolling resistance mu_r ({args.law}; 0: none)")
+    ax.set_xlabel(f"rolling resistance mu_r ({args.law}, eta_r = {args.eta_r:g}; 0: none)")
     ax.set_ylabel("angle of repose (deg)")
-    ax.set_title(f"rotation on, {args.n_discs} polydisperse discs, mu_s = 0.5, gamma_t = {args.gamma_t:g} N s/m, "
-                 f"seed {args.seed}")
+    ax.set_title(f"rotation on, {args.n_discs} polydisperse discs, mu_s = 0.5, mu_d = 0.4, "
+                 f"gamma_t = {args.gamma_t:g} N s/m, seed {args.seed}")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    width = max(r["width"] for r in ok) / 2 + 0.1
+    half = max(r["width"] for r in ok) / 2 + 0.05
+    top = max(r["height"] for r in ok) + 0.08
     for k, r in enumerate(ok):
-        a = fig.add_subplot(grid[1, k])
-        plot_pile(tp.load_run(r["path"]).final, ax=a, colorbar=False, title=f"mu_r = {r['mu_r']:g}")
-        a.set_xlim(-width, width)
-        a.set_ylim(-0.02, max(q["height"] for q in ok) + 0.1)
+        a = fig.add_subplot(grid[1 + k // 2, k % 2])
+        final = tp.load_run(r["path"]).final
+        outside = int((np.abs(final.position[:, 0]) > half).sum())
+        plot_pile(final, ax=a, colorbar=False,
+                  title=f"mu_r = {r['mu_r']:g}: {r['angle']:.1f} deg, {r['n_apart']} discs apart"
+                        + (f", {outside} beyond the frame" if outside else ""))
+        a.set_xlim(-half, half)
+        a.set_ylim(-0.02, top)
     save_figure(fig, path, dpi=130)
 
 
