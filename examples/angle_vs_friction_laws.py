@@ -13,8 +13,8 @@ For "coulomb-spring" mu_s is the law's one coefficient (the cap) and mu_d is unu
 Runs one deposition at a time, in this process (no Dask), each to --out/<law>/mu_<mu>_seed_<s>/;
 a complete run is not run again. Each is analysed with taichi_pile.analysis.analyze on its final
 state; the rows go to --out/results.json and the figure (angle against mu_s, one panel a law and
-both curves together) to --figure. Time: about 90-150 s of wall time a 600-disc run on one CPU
-core, so about 20 minutes for the default 10 runs.
+both curves together) to --figure. Time: 118-579 s of wall time a 600-disc run on one core of a
+shared 2-core machine, 39 minutes for the default 10 runs (1141 s of CPU time).
 """
 
 from __future__ import annotations

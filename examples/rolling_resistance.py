@@ -13,7 +13,8 @@ each --mu-r; mu_r = 0 is rolling = "none", the reference. Discs and floor share 
 Each run goes to --out/mu_r_<value>/ (a complete run is not run again), is analysed with
 taichi_pile.analysis.analyze on its final state and the rows are printed and written to
 --out/results.json; the figure (the angle against mu_r, and the four piles) goes to --figure.
-Time: about 100-200 s of wall time a 600-disc run on one CPU core (the machine's load counts).
+Time: 199-248 s of wall time a 600-disc run on one core of a shared 2-core machine, 16 minutes
+for the default four runs (589 s of CPU time).
 """
 
 from __future__ import annotations
