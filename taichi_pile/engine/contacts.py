@@ -31,14 +31,14 @@ class ContactTable:
         shape = (2, self.capacity, self.max_contacts)
         self.partner = ti.field(ti.i32)
         self.mode = ti.field(ti.i8)
-        self.delta_t = ti.field(ti.f64)
-        self.vt_prev = ti.field(ti.f64)
+        # (delta_t, the previous step's v_t) side by side: read and written together every step
+        self.history = ti.Vector.field(2, ti.f64)
         self.rolling = ti.field(ti.f64)  # the elastic-plastic rolling spring's torque (N m)
         # what the force evaluation found, kept for snapshots
         self.normal_force = ti.field(ti.f64)
         self.tangential_force = ti.field(ti.f64)
         self.overlap = ti.field(ti.f64)
-        for f in (self.partner, self.mode, self.delta_t, self.vt_prev, self.rolling, self.normal_force,
+        for f in (self.partner, self.mode, self.history, self.rolling, self.normal_force,
                   self.tangential_force, self.overlap):
             ti.root.dense(ti.ijk, shape).place(f)
         self.count = ti.field(ti.i32, shape=(2, self.capacity))
@@ -59,8 +59,7 @@ class ContactTable:
     def write(self, buf, i, q, j, mode, delta_t, vt, rolling, fn, ft, overlap):
         self.partner[buf, i, q] = j
         self.mode[buf, i, q] = ti.cast(mode, ti.i8)
-        self.delta_t[buf, i, q] = delta_t
-        self.vt_prev[buf, i, q] = vt
+        self.history[buf, i, q] = ti.Vector([delta_t, vt])
         if ti.static(self.rotation):
             self.rolling[buf, i, q] = rolling
         if self.record[None]:
@@ -86,5 +85,5 @@ class ContactTable:
             "tangential_force": take(self.tangential_force),
             "overlap": take(self.overlap),
             "static": take(self.mode) == STATIC,
-            "delta_t": take(self.delta_t),
+            "delta_t": take(self.history)[..., 0],
         }

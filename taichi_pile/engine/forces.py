@@ -240,8 +240,8 @@ class ContactForces:
         spring_old = 0.0
         if not is_new:
             mode_old = ti.cast(table.mode[old, i, q], ti.i32)
-            delta_old = table.delta_t[old, i, q]
-            vt_prev = table.vt_prev[old, i, q]
+            history = table.history[old, i, q]
+            delta_old, vt_prev = history[0], history[1]
             if ti.static(self.rotation):
                 spring_old = table.rolling[old, i, q]
         f, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n = self.pair(
