@@ -2,7 +2,7 @@
 
 A checkpoint holds every Taichi field of the Simulation and of its parts (disc state with the
 Gear matrices of position and angle, radius, mass, inertia; both buffers of the contact table
-with partner, mode, delta_t, vt_prev, the counts and the parity; the neighbour grid and lists
+with partner, mode, delta_t and the previous v_t, the counts and the parity; the neighbour grid and lists
 with x_build and skin; the error record; the running maxima of overlap and stability index;
 dt, gravity, corrector coefficients and materials), each at its own dtype (floats in float64),
 at the full capacity. Next to them: the Python-side state (step count, whether the stability
@@ -11,7 +11,7 @@ Restoring all of it makes the continuation bit-identical to a run that was never
 
 File layout (numpy .npz, written atomically): "format" = "taichi-pile-checkpoint",
 "version" = 1, "config_toml", "capacity", "structure" (JSON), "python_state" (JSON), and one
-array per field named "<part>.<attribute>", e.g. "discs.gear", "table.delta_t", "sim._max_c".
+array per field named "<part>.<attribute>", e.g. "discs.gear", "table.history", "sim._max_c".
 Extra arrays (e.g. a deposition's own state) may be stored next to them under names that
 begin with "extra.".
 
