@@ -89,9 +89,9 @@ def test_a_foreign_or_older_file_is_refused_naming_it(make_sim, tmp_path):
     np.savez(tmp_path / "old.npz", **dict(arrays, version=np.int64(0)))
     with pytest.raises(CheckpointError, match=r"old\.npz: checkpoint format version 0"):
         tp.Simulation.load(tmp_path / "old.npz")
-    del arrays["table.vt_prev"]
+    del arrays["table.history"]
     np.savez(tmp_path / "other.npz", **arrays)
-    with pytest.raises(CheckpointError, match=r"other\.npz: written by another version.*table\.vt_prev"):
+    with pytest.raises(CheckpointError, match=r"other\.npz: written by another version.*table\.history"):
         tp.Simulation.load(tmp_path / "other.npz")
     with pytest.raises(tp.RunError, match="missing.npz: no such checkpoint"):
         tp.Simulation.load(tmp_path / "missing.npz")
