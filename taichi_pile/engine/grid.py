@@ -13,14 +13,14 @@ memory. When the box needs more cells than the capacity, cells are hashed into t
 candidate's own cell is compared, so the result is the same, only slower. A disc whose list is
 full sets the overflow error; the host raises (never a silent drop).
 
-Periodic x (`period` = L > 0, a run-time field; 0: off): the grid spans [0, L) in x with
+Periodic x (compiled in with `periodic`, so that an open x pays nothing for it; L is the
+run-time field `period`): the grid spans [0, L) in x with
 nx = floor(L / cell) cells, each at least one cell size wide, and the cell indices wrap mod nx,
 so that the 3 x 3 scan meets the discs on the other side of x = L; in y the box follows the
 live discs as without it. Every pair vector is taken by the minimum image (`separation`), and
 `wrap` brings a disc that left [0, L) back to the other side. With fewer than 3 cells a pair
 could be met twice by the scan and a disc could touch two images of one partner: refused
-(`check_period`, when discs are added). With period = 0 every operation is the one of the
-open grid, so its results do not change by a bit.
+(`check_period`, when discs are added).
 
 Every loop reads its trip count from the `rebuild_requested` flag, so the same funcs run inside the
 serial many-steps kernel and as guarded top-level parallel loops of the per-step kernel.
@@ -42,9 +42,12 @@ def _finite(x):
 
 @ti.data_oriented
 class NeighbourGrid:
-    def __init__(self, capacity: int, max_neighbours: int, skin: float, errors, full: bool = False):
+    def __init__(self, capacity: int, max_neighbours: int, skin: float, errors, full: bool = False,
+                 periodic: bool = False):
         self.capacity = int(capacity)
         self.full = full  # every j != i (for per-disc parallel force sums), not only j > i
+        # compiled in: an open x pays nothing for the periodic code (its L is the run-time `period`)
+        self.periodic = periodic
         self.max_neighbours = int(max_neighbours)
         self.cell_capacity = max(4096, 8 * self.capacity)
         self.skin = ti.field(ti.f64, shape=())
@@ -101,7 +104,7 @@ class NeighbourGrid:
             self.cell_size[None] = cell
             ext = self.hi[None] - self.lo[None]
             nx = ti.min(ext[0] / cell, 1e9) + 1.0
-            if self.period[None] > 0.0:  # x spans [0, L): cells of L / nx >= cell
+            if ti.static(self.periodic):  # x spans [0, L): cells of L / nx >= cell
                 nx = ti.max(ti.floor(self.period[None] / cell), 1.0)
                 self.lo[None][0] = 0.0
                 self.hi[None][0] = self.period[None]
@@ -123,7 +126,7 @@ class NeighbourGrid:
             cxy = ti.Vector([0, 0])  # a NaN or runaway disc: any cell in range, it meets no one
             if _finite(discs.position(i)):
                 cxy = ti.Vector([ti.cast(ti.floor(rel[0]), ti.i32), ti.cast(ti.floor(rel[1]), ti.i32)])
-                if self.period[None] > 0.0:
+                if ti.static(self.periodic):
                     cxy[0] = self._periodic_cell(discs.position(i)[0])
             self.cell_xy[i] = cxy
             b = self._bucket_of(cxy[0], cxy[1])
@@ -168,13 +171,12 @@ class NeighbourGrid:
         hashed = self.hashed[None]
         nx = self.nx[None]
         ny = self.n_cells[None] // ti.max(nx, 1)
-        periodic = self.period[None] > 0.0
         seen = ti.Vector([-1, -1, -1, -1, -1, -1, -1, -1, -1])
         count = 0
         for k in ti.static(range(9)):
             cx = cxy[0] + (k % 3) - 1
             cy = cxy[1] + (k // 3) - 1
-            if periodic:  # with nx < 3 two of the three columns are one: `seen` skips it
+            if ti.static(self.periodic):  # with nx < 3 two of the three columns are one: `seen` skips it
                 cx = (cx + nx) % nx
             inside = hashed == 1 or (cx >= 0 and cy >= 0 and cx < nx and cy < ny)
             b = -1
@@ -188,7 +190,9 @@ class NeighbourGrid:
                 for s in range(self.cell_start[b], self.cell_start[b + 1]):
                     j = self.sorted_ids[s]
                     dcx = ti.abs(self.cell_xy[j][0] - cxy[0])
-                    near_x = dcx <= 1 or (periodic and dcx >= nx - 1)  # columns 0 and nx-1 touch
+                    near_x = dcx <= 1
+                    if ti.static(self.periodic):
+                        near_x = near_x or dcx >= nx - 1  # columns 0 and nx-1 touch
                     if (j != i if ti.static(self.full) else j > i) and near_x and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
                         d = self.separation(xi, discs.position(j))
                         reach = ri + discs.radius[j] + self.skin[None]
@@ -211,16 +215,23 @@ class NeighbourGrid:
     def separation(self, x_a, x_b):
         """x_a - x_b, with the minimum image in x when x is periodic."""
         d = x_a - x_b
-        if self.period[None] > 0.0:
+        if ti.static(self.periodic):
             d[0] -= self.period[None] * ti.round(d[0] / self.period[None])
         return d
 
     @ti.func
     def wrapped_x(self, x):
         """The image of x in [0, L) (x itself when x is open, or for a NaN or runaway disc)."""
+        y = x
+        if ti.static(self.periodic):
+            y = self._image(x)
+        return y
+
+    @ti.func
+    def _image(self, x):
         L = self.period[None]
         y = x
-        if L > 0.0 and (x < 0.0 or x >= L) and ti.abs(x) < 1e30:
+        if (x < 0.0 or x >= L) and ti.abs(x) < 1e30:
             y = x - L * ti.floor(x / L)  # exact for L <= x < 2 L, the disc that just left
             if y >= L or y < 0.0:  # x a hair below 0, or below a multiple of L: rounding
                 y = 0.0
@@ -230,11 +241,12 @@ class NeighbourGrid:
     def wrap(self, i, discs: ti.template()):
         """Bring disc i back into [0, L) in x, moving x_build with it so that the rebuild
         trigger (the distance moved since the last build) does not see the jump."""
-        x = discs.gear[i][0, 0]
-        if self.period[None] > 0.0 and (x < 0.0 or x >= self.period[None]):
-            y = self.wrapped_x(x)
-            discs.gear[i][0, 0] = y
-            discs.x_build[i][0] += y - x
+        if ti.static(self.periodic):
+            x = discs.gear[i][0, 0]
+            if x < 0.0 or x >= self.period[None]:
+                y = self._image(x)
+                discs.gear[i][0, 0] = y
+                discs.x_build[i][0] += y - x
 
     def check_period(self, r_max: float) -> None:
         """Refuse a periodic x too short for discs of radius up to r_max: it needs at least

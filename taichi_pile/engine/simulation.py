@@ -72,7 +72,8 @@ class Simulation:
         self.errors = ErrorRecord()
         self.discs = DiscState(self.capacity)
         full = mode == "parallel"  # per-disc force sums: deterministic, no atomics
-        self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors, full)
+        self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors, full,
+                                  periodic=self._structure["periodic"])
         self.table = ContactTable(self.capacity, num.max_contacts, cfg.rotation)
         self.walls = WallSet(self.capacity, self.errors)
         self._wall_materials: list = []  # the distinct wall materials, from FIRST_WALL_MATERIAL on
@@ -112,8 +113,9 @@ class Simulation:
 
     def reset(self, cfg: Config | None = None) -> "Simulation":
         """Empty the world and take the run-time values of cfg (materials, dt, gravity, skin,
-        corrector) without recompiling. cfg must keep the structure the kernels were compiled
-        for: capacity, rotation, kernel mode, max_contacts, max_neighbours."""
+        corrector, walls, the period of a periodic x) without recompiling. cfg must keep the
+        structure the kernels were compiled for: capacity, rotation, kernel mode, max_contacts,
+        max_neighbours, whether x is periodic."""
         cfg = cfg if cfg is not None else self.cfg
         want = structure(cfg, self.capacity, self.arch)
         if want != self._structure:
@@ -632,4 +634,5 @@ def structure(cfg: Config, capacity: int, arch: str | None = None) -> dict:
     reset() instead of a recompilation (the tests' pool of worlds is keyed by it)."""
     arch = arch or runtime.current_arch() or "cpu"
     return {"capacity": capacity, "rotation": cfg.rotation, "kernel_mode": kernel_mode_for(cfg, capacity, arch),
-            "max_contacts": cfg.numerics.max_contacts, "max_neighbours": cfg.numerics.max_neighbours}
+            "max_contacts": cfg.numerics.max_contacts, "max_neighbours": cfg.numerics.max_neighbours,
+            "periodic": cfg.domain.periodic_x > 0}
