@@ -36,6 +36,7 @@ import numpy as np
 import taichi_pile as tp
 from taichi_pile import analysis as an
 from taichi_pile.analysis.drum import free_surface_angle
+from readme_stills import shrink_png  # examples/ is on the path of its scripts
 
 G = 9.81
 
@@ -125,17 +126,6 @@ def measure(run: tp.Run) -> dict:
                                      float(s.h[np.argmin(np.abs(s.xs - side[:, 0].max() + 0.5 * d_mean))])]
         out["surface_min_inside_m"] = float(s.h[inside].min())
     return out
-
-
-def shrink_png(path: Path) -> None:
-    """Re-save a PNG with an adaptive 256-colour palette (a third of the size for the
-    repository), as examples/readme_stills.py does."""
-    try:
-        from PIL import Image
-    except ImportError:
-        return
-    Image.open(path).convert("RGB").quantize(colors=256, method=Image.Quantize.FASTOCTREE,
-                                             dither=Image.Dither.NONE).save(path, optimize=True)
 
 
 def still(free: tp.Run, box: tp.Run, path: Path, width: int = 900) -> None:

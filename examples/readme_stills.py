@@ -23,7 +23,7 @@ from taichi_pile.viz.camera import View
 from taichi_pile.viz.render import render
 
 
-def _shrink(path: Path) -> None:
+def shrink_png(path: Path) -> None:
     """Re-save a PNG with an adaptive 256-colour palette (a third of the size for the
     repository; octree keeps the colour bar's gradient)."""
     try:
@@ -52,7 +52,7 @@ def main(argv=None):
         img = render(run.final, view=view, colour_by="order", force_network=True, previous=prev)
         write_png(np.asarray(img), out / f"force_network_{name}.png")
         for f in (out / f"pile_{name}.png", out / f"force_network_{name}.png"):
-            _shrink(f)
+            shrink_png(f)
         print(f"{rd}: {out / f'pile_{name}.png'}, {out / f'force_network_{name}.png'} "
               f"({view.camera.width} x {view.camera.height})")
 

@@ -44,6 +44,7 @@ import taichi_pile as tp
 from taichi_pile.analysis.silo import Orifice, discharge, discharge_rate, fit_beverloo, steady_rate
 from taichi_pile.experiments.deposition import release_plan
 from taichi_pile.viz.container_figures import plot_beverloo, plot_discharge, save_figure
+from readme_stills import shrink_png  # examples/ is on the path of its scripts
 
 D_MIN, D_MAX = 0.027, 0.033
 D_MEAN = 0.5 * (D_MIN + D_MAX)
@@ -136,17 +137,6 @@ def run_width(ratio: float, args, sim=None) -> dict:
         "frames": len(frames), "steps": sim.step_count,
     }
     return {"res": res, "discharge": d, "steady": st, "frames": frames, "sim": sim}
-
-
-def shrink_png(path: Path) -> None:
-    """Re-save a PNG with an adaptive 256-colour palette (a third of the size for the
-    repository), as examples/readme_stills.py does."""
-    try:
-        from PIL import Image
-    except ImportError:
-        return
-    Image.open(path).convert("RGB").quantize(colors=256, method=Image.Quantize.FASTOCTREE,
-                                             dither=Image.Dither.NONE).save(path, optimize=True)
 
 
 def still(frames, d, path: Path, width_px: int = 900) -> None:

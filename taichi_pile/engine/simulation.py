@@ -153,13 +153,7 @@ class Simulation:
 
     @gravity.setter
     def gravity(self, value) -> None:
-        try:
-            gx, gy = (float(v) for v in value)
-        except (TypeError, ValueError):
-            raise ValueError(f"gravity: must be a pair of numbers (gx, gy), got {value!r}") from None
-        if not (math.isfinite(gx) and math.isfinite(gy)):
-            raise ValueError(f"gravity: must be finite, got ({gx}, {gy})")
-        self._gravity[None] = (gx, gy)
+        self._gravity[None] = _pair(value, "gravity")
 
     @property
     def dt(self) -> float:
@@ -612,6 +606,7 @@ def _glued(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _pair(value, key: str) -> tuple[float, float]:
+    """value as a pair of finite floats; a ValueError naming `key` otherwise."""
     try:
         x, y = (float(v) for v in value)
     except (TypeError, ValueError):
