@@ -118,7 +118,15 @@ def _frames_equal(a: tp.Run, b: tp.Run) -> None:
         _assert_same(fa, fb)
 
 
-def test_a_killed_deposition_resumes_to_the_same_pile(tmp_path):
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The run never interrupted."""
+    run = tp.deposit(RUN_CFG, out=tmp_path_factory.mktemp("ref") / "reference", progress=False)
+    assert not (run.path / "checkpoint.npz").exists()  # removed once complete
+    return run
+
+
+def test_a_killed_deposition_resumes_to_the_same_pile(tmp_path, reference):
     import os
     import signal
     import subprocess
@@ -127,9 +135,6 @@ def test_a_killed_deposition_resumes_to_the_same_pile(tmp_path):
     from pathlib import Path
 
     from taichi_pile.cli import main
-
-    reference = tp.deposit(RUN_CFG, out=tmp_path / "reference", progress=False)
-    assert not (reference.path / "checkpoint.npz").exists()  # removed once complete
 
     RUN_CFG.to_toml(tmp_path / "run.toml")
     cache = os.environ.get("TAICHI_PILE_CACHE") or str(tmp_path / "cache")
@@ -164,6 +169,70 @@ def test_a_killed_deposition_resumes_to_the_same_pile(tmp_path):
     for key in ("n_discs", "simulated_time", "steps", "disc_steps", "settled", "max_overlap_m",
                 "max_stability_index", "neighbour_builds", "frames", "stopped_early"):
         assert resumed.summary[key] == reference.summary[key], (key, delay)
+
+
+def test_ctrl_c_leaves_whole_frames_only_and_the_run_resumes(tmp_path, reference):
+    """SIGINT to the whole process group, as Ctrl-C in a terminal sends it: the run and its
+    frame writer process stop, every frame file on disk is whole, the checkpoint lists only
+    frames on disk, and the resumed run is the one never interrupted."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    from taichi_pile.cli import main
+    from taichi_pile.experiments.deposition import background_frames
+
+    assert background_frames()  # the frames go through the helper process on this machine
+    RUN_CFG.to_toml(tmp_path / "run.toml")
+    cache = os.environ.get("TAICHI_PILE_CACHE") or str(tmp_path / "cache")
+    out = tmp_path / "stopped"
+    root = Path(__file__).resolve().parent.parent
+    child = subprocess.Popen([sys.executable, "-m", "taichi_pile.cli", "run", str(tmp_path / "run.toml"),
+                              "--out", str(out), "--quiet", "--no-movie"], cwd=root, start_new_session=True,
+                             env=dict(os.environ, PYTHONPATH=str(root), TAICHI_PILE_CACHE=cache),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "checkpoint.npz").exists():
+            assert child.poll() is None and time.monotonic() < deadline, "the run wrote no checkpoint"
+            time.sleep(0.02)
+        time.sleep(float(np.random.default_rng().uniform(0.0, 1.0)))
+        assert child.poll() is None, "the run ended before it could be interrupted"
+        os.killpg(child.pid, signal.SIGINT)
+        _, err = child.communicate(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 130, err.decode()
+    assert b"interrupted" in err and b"Traceback" not in err, err.decode()
+    deadline = time.monotonic() + 10
+    while True:  # the frame writer has ended too: nothing is left in the process group
+        try:
+            os.killpg(child.pid, 0)
+        except ProcessLookupError:
+            break
+        assert time.monotonic() < deadline, "a process of the run outlived it"
+        time.sleep(0.05)
+    frames = out / "frames"
+    assert not [p.name for p in frames.iterdir() if p.name.startswith(".")]  # no temporary file
+    on_disk = sorted(frames.glob("*.npz"))
+    for path in on_disk:
+        tp.Snapshot.from_npz(path)  # whole and readable
+    from taichi_pile.engine.checkpoint import read_extra
+
+    listed = json.loads(str(read_extra(out / "checkpoint.npz")["deposition"]))["manifest"]["frames"]
+    assert 0 < len(listed) <= len(on_disk)
+    assert {e["file"] for e in listed} <= {f"frames/{p.name}" for p in on_disk}
+
+    assert main(["run", "--resume", str(out), "--quiet", "--no-movie"]) == 0
+    resumed = tp.load_run(out)
+    _assert_same(resumed.final, reference.final)
+    _frames_equal(resumed, reference)
+    assert resumed.summary["frames"] == reference.summary["frames"]
 
 
 def test_resume_refuses_a_complete_run_and_a_run_without_checkpoint(tmp_path):

@@ -13,6 +13,12 @@ as extra arrays. It is taken at an event boundary, before the events of that ste
 deposit(cfg, out=..., resume=True) goes on from it exactly: with the serial kernel a run
 killed at any moment and resumed ends with the same frames, manifest and final.npz as a run
 never interrupted. The checkpoint is removed once the run is complete.
+
+Frames: the loop reads each snapshot back from the engine and hands its arrays to a helper
+process that compresses and writes the file (io/frame_writer.py; on a machine with one CPU
+the loop writes them itself), so the next stretch of stepping runs meanwhile. A checkpoint
+waits until every frame handed over is on disk. The profile's frames_s is the loop's time on
+frames: reading back, handing over, and waiting when the helper is behind.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import numpy as np
 from ..config import Config
 from ..io.rundir import Run, RunWriter
 from ..io.snapshot import RunError
+from ..processes import usable_cpus
 from ..progress import ProgressBar
 
 # The time a disc takes to fall from the drop point and come to rest, for the ETA only.
@@ -110,8 +117,8 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     manifest = _manifest(cfg, sim)
     if start_from is not None:
         manifest["start_from"] = {"run": str(start_from), "discs": int(pile.n_discs)}
-    writer = RunWriter(out, manifest=manifest)
-    _Deposition(cfg, sim, writer, progress).run()
+    with RunWriter(out, manifest=manifest, background=background_frames()) as writer:
+        _Deposition(cfg, sim, writer, progress).run()
     return Run(out)
 
 
@@ -131,11 +138,16 @@ def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
         raise ValueError(f"cfg: differs from the configuration of the run in {out}; "
                          f"resume with cfg=None (or the run's own configuration)")
     state = json.loads(str(read_extra(path)["deposition"]))
-    writer = RunWriter.reopen(out, state.pop("manifest"))
-    deposition = _Deposition(sim.cfg, sim, writer, progress)
-    deposition.restore(state)
-    deposition.run()
+    with RunWriter.reopen(out, state.pop("manifest"), background=background_frames()) as writer:
+        deposition = _Deposition(sim.cfg, sim, writer, progress)
+        deposition.restore(state)
+        deposition.run()
     return Run(out)
+
+
+def background_frames() -> bool:
+    """Whether a run's frames are written by a helper process: when a second CPU can run it."""
+    return usable_cpus() > 1
 
 
 class _Deposition:
@@ -235,6 +247,7 @@ class _Deposition:
         """Write the run's checkpoint: the simulation, this object's STATE and the manifest."""
         from ..engine import checkpoint
 
+        self.writer.drain()  # the manifest recorded lists only frames that are on disk
         state = {k: getattr(self, k) for k in self.STATE}
         state.update(wall_before=wall, manifest=self.writer.manifest)
         checkpoint.save(self.sim, self.writer.path / CHECKPOINT, extra={"deposition": json.dumps(state)})

@@ -10,7 +10,9 @@ A run directory holds
     summary.json    wall time, steps, disc-steps per second, max overlap, discs apart
 
 Every file is written to a temporary name in the same directory and renamed into place, so an
-interrupted run never leaves an unreadable frame and never looks complete.
+interrupted run never leaves an unreadable frame and never looks complete. With
+background=True a helper process writes the frames and the manifest (io/frame_writer.py), in
+the order they are handed over: a manifest never lists a frame that is not on disk.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from .atomic import write_json_atomic
+from .frame_writer import FrameWorker, SyncFiles
 from .snapshot import RunError, Snapshot
 
 RUN_FORMAT = "taichi-pile-run"
@@ -36,31 +39,54 @@ class RunWriter:
     seconds of wall time (its size grows with the run, so rewriting it after every one of a
     thousand frames would cost more than the frames) and always at the end. An interrupted run
     so lists all but its last few frames, each of them complete and readable.
+
+    background: frames and manifest are written by a helper process (io/frame_writer.py), so
+    that compressing them overlaps the simulation; drain() waits until they are on disk (a
+    checkpoint does before it records the manifest), finish() and close() end the helper.
+    Use the writer as a context manager (or call close()) so the helper ends on every path.
     """
 
-    def __init__(self, path: str | Path, manifest: dict[str, Any], manifest_every: float = 2.0):
+    def __init__(self, path: str | Path, manifest: dict[str, Any], manifest_every: float = 2.0,
+                 background: bool = False):
         self.path = Path(path)
         if (self.path / "manifest.json").exists():
             raise RunError(f"{self.path}: a run already exists here; choose another --out or remove it")
         (self.path / "frames").mkdir(parents=True, exist_ok=True)
         self.manifest = dict(manifest, format=RUN_FORMAT, version=RUN_FORMAT_VERSION, complete=False, frames=[])
         self.manifest_every = manifest_every
+        self.files = FrameWorker() if background else SyncFiles()
         self._write_manifest()
 
     @classmethod
-    def reopen(cls, path: str | Path, manifest: dict[str, Any], manifest_every: float = 2.0) -> "RunWriter":
+    def reopen(cls, path: str | Path, manifest: dict[str, Any], manifest_every: float = 2.0,
+               background: bool = False) -> "RunWriter":
         """A writer that goes on with an interrupted run in `path` from `manifest` (the one a
         checkpoint holds: frames written after it are written again, under the same names)."""
         writer = cls.__new__(cls)
         writer.path = Path(path)
         writer.manifest = dict(manifest)
         writer.manifest_every = manifest_every
+        writer.files = FrameWorker() if background else SyncFiles()
         writer._write_manifest()
         return writer
 
+    def __enter__(self) -> "RunWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
     def _write_manifest(self) -> None:
-        write_json_atomic(self.path / "manifest.json", self.manifest)
+        self.files.write_json(self.path / "manifest.json", self.manifest)
         self._manifest_written = time.monotonic()
+
+    def drain(self) -> None:
+        """Wait until every frame handed over is on disk (raises a failure to write one)."""
+        self.files.drain()
+
+    def close(self) -> None:
+        """End the helper process, if any, after it has written what it holds."""
+        self.files.close()
 
     @property
     def frame_count(self) -> int:
@@ -74,7 +100,7 @@ class RunWriter:
 
     def add_frame(self, snap: Snapshot) -> None:
         name = f"frames/{len(self.manifest['frames']):06d}.npz"
-        snap.to_npz(self.path / name, precision="f32")
+        self.files.write_npz(self.path / name, snap.npz_arrays(precision="f32"))
         self.manifest["frames"].append(
             {"file": name, "time": snap.time, "n_discs": snap.n_discs, "n_contacts": len(snap.contacts)}
         )
@@ -82,11 +108,13 @@ class RunWriter:
             self._write_manifest()
 
     def finish(self, final: Snapshot, summary: dict[str, Any]) -> None:
+        self.drain()  # every frame on disk before the run can look complete
         final.to_npz(self.path / "final.npz", precision="f64")
         write_json_atomic(self.path / "summary.json", summary)
         self.manifest["complete"] = True
         self.manifest["final"] = "final.npz"
-        self._write_manifest()
+        write_json_atomic(self.path / "manifest.json", self.manifest)
+        self.close()
 
 
 class SnapshotSeries(Sequence):

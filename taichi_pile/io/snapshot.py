@@ -89,8 +89,8 @@ class Snapshot:
         return float(ke + 0.5 * np.sum(inertia * self.omega**2))
 
     # ---- disk -----------------------------------------------------------------------------
-    def to_npz(self, path: str | Path, precision: str = "f64") -> None:
-        """Write one compressed frame atomically; precision "f32" for display frames."""
+    def npz_arrays(self, precision: str = "f64") -> dict[str, np.ndarray]:
+        """The arrays of this snapshot's frame file, by name; precision "f32" for display frames."""
         fdt = np.float32 if precision == "f32" else np.float64
         arrays: dict[str, Any] = {"time": np.float64(self.time), "step": np.int64(self.step),
                                   "floor": np.bool_(self.floor)}
@@ -102,7 +102,11 @@ class Snapshot:
         for f in fields(self.contacts):
             a = np.asarray(getattr(self.contacts, f.name))
             arrays["contact_" + f.name] = a.astype(fdt) if a.dtype.kind == "f" else a
-        write_atomic(Path(path), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
+        return arrays
+
+    def to_npz(self, path: str | Path, precision: str = "f64") -> None:
+        """Write one compressed frame atomically; precision "f32" for display frames."""
+        write_npz(path, self.npz_arrays(precision))
 
     @classmethod
     def from_npz(cls, path: str | Path) -> "Snapshot":
@@ -121,3 +125,7 @@ class Snapshot:
             raise RunError(f"{path}: not a readable snapshot frame ({exc})") from None
 
 
+def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write the arrays of one frame file (Snapshot.npz_arrays) compressed and atomically:
+    a temporary file, fsync, rename."""
+    write_atomic(Path(path), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
