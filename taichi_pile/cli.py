@@ -10,6 +10,7 @@ import argparse
 import math
 import shutil
 import sys
+import time
 import tomllib
 import warnings
 from pathlib import Path
@@ -116,9 +117,10 @@ def _report(tp, run, cfg, args) -> int:
         print(f"stopped early: {s['stopped_early']}")
     if cfg.output.movie and not args.no_movie:
         movie_path = Path(cfg.output.movie_dir) / f"{run.path.name}.mp4"
+        t0 = time.perf_counter()
         path = tp.write_movie(run, movie_path, fps=cfg.output.fps, colour_by=cfg.output.colour_by,
                               force_network=cfg.output.force_network, progress=not args.quiet)
-        print(f"movie:         {path}")
+        print(f"movie:         {path} ({time.perf_counter() - t0:.1f} s)")
     return 0
 
 

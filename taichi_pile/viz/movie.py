@@ -5,7 +5,9 @@ so memory does not grow with the number of frames (the .gif palette is made per 
 same reason). The movie is written to a hidden temporary file next to the target and renamed
 into place only when ffmpeg has finished, so an interrupted or failed movie never leaves a
 file that looks complete. The View (camera, colour ranges, force scale) is computed once from
-the run, so every frame has the same framing and scales.
+the run, so every frame has the same framing and scales. With three CPUs or more, a helper
+process renders every other block of frames from the same Scene (viz/movie_frames.py); ffmpeg
+gets the same frames in the same order either way.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from ..io.rundir import Run
 from ..progress import ProgressBar
 from .camera import MovieError, View
 from .colours import check_colour_by
+from .movie_frames import default_processes, movie_frames
 from .render import check_force_network, render
 from .scene import Scene, event_track, frames_of
 
@@ -84,7 +87,8 @@ def _writer(tmp: Path, width: int, height: int, fps: float, quality: float):
 def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network=False, width=1280,
                 progress=False, *, height=None, force_scale=None, show_rotation=None,
                 force_colour=False, quality=7.0, camera="pile", follow=False, events=False,
-                t_from=None, t_to=None, speed=None, reference_frame="lab", drum=None) -> Path:
+                t_from=None, t_to=None, speed=None, reference_frame="lab", drum=None,
+                processes=None) -> Path:
     """Render the snapshots of a run into a movie at `path` (.mp4 H.264 or .gif); returns it.
 
     run_or_snapshots: a taichi_pile.snapshots.Run (frames read lazily, one at a time; the
@@ -107,6 +111,9 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
     "lab" (default) or "drum": every frame turned by -omega t about the drum's centre, so the
     drum stands still; drum = ((cx, cy), omega) (default: the run configuration's container
     of kind "drum"; needed for a list of Snapshot).
+    processes: 1 or 2 rendering processes (default: 2 with three CPUs or more, as ffmpeg
+    takes one; always 1 with follow=True or when the renderer runs on a GPU); the movie is
+    the same either way.
     Raises MovieError (a ValueError) naming the argument or file; no partial movie is left.
     """
     check_colour_by(colour_by)
@@ -124,15 +131,23 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
                      show_rotation=show_rotation, progress=progress, reference_frame=reference_frame,
                      drum=drum)
     times = scene.schedule(t_from, t_to, speed, fps)
+    if processes is None:
+        processes = default_processes(scene, len(times))
+    elif processes not in (1, 2) or isinstance(processes, bool):
+        raise MovieError(f"processes: must be 1 or 2 (or None: 2 with three CPUs or more); got {processes!r}")
     tmp = temporary_next_to(path, MovieError)
     gen = None
     try:
         gen = _writer(tmp, scene.width, scene.height, float(fps), float(min(quality, 10)))
         bar = ProgressBar(len(times), f"movie {path.name}", enabled=progress, unit="frames")
-        for k, t in enumerate(times):
-            gen.send(scene.frame(t, colour_by=colour_by, force_network=force_network,
-                                 force_colour=force_colour, events=events))
-            bar.update(k + 1)
+        kw = dict(colour_by=colour_by, force_network=force_network, force_colour=force_colour, events=events)
+        frames = movie_frames(scene, times, kw, processes)
+        try:
+            for k, img in enumerate(frames):
+                gen.send(img)
+                bar.update(k + 1)
+        finally:
+            frames.close()  # ends a helper process on every way out
         bar.close()
         gen.close()
         gen = None
