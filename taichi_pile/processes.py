@@ -25,6 +25,12 @@ def usable_cpus() -> int:
         return os.cpu_count() or 1
 
 
+def allowed() -> bool:
+    """Whether this process may start a helper: not in a daemonic process (a Dask or
+    multiprocessing worker, which may not have children, and runs one to a CPU anyway)."""
+    return not multiprocessing.current_process().daemon
+
+
 def context():
     """The multiprocessing context of every helper (pipes, shared arrays, semaphores)."""
     return multiprocessing.get_context("spawn")

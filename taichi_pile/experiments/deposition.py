@@ -38,7 +38,7 @@ import numpy as np
 from ..config import Config
 from ..io.rundir import Run, RunWriter
 from ..io.snapshot import RunError
-from ..processes import usable_cpus
+from .. import processes
 from ..progress import ProgressBar
 
 # The time a disc takes to fall from the drop point and come to rest, for the ETA only.
@@ -146,8 +146,9 @@ def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
 
 
 def background_frames() -> bool:
-    """Whether a run's frames are written by a helper process: when a second CPU can run it."""
-    return usable_cpus() > 1
+    """Whether a run's frames are written by a helper process: when a second CPU can run it
+    and this process may have children (not in a sweep's worker process)."""
+    return processes.usable_cpus() > 1 and processes.allowed()
 
 
 class _Deposition:

@@ -48,7 +48,7 @@ def default_processes(scene: Scene, n_frames: int) -> int:
         return 1
     if runtime.is_initialised() and runtime.current_arch() != "cpu":
         return 1
-    return 2 if processes.usable_cpus() >= MIN_CPUS else 1
+    return 2 if processes.usable_cpus() >= MIN_CPUS and processes.allowed() else 1
 
 
 def movie_frames(scene: Scene, times: Sequence[float], kw: dict, n_processes: int = 1,
