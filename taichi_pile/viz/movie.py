@@ -5,7 +5,7 @@ so memory does not grow with the number of frames (the .gif palette is made per 
 same reason). The movie is written to a hidden temporary file next to the target and renamed
 into place only when ffmpeg has finished, so an interrupted or failed movie never leaves a
 file that looks complete. The View (camera, colour ranges, force scale) is computed once from
-the run, so every frame has the same framing and scales. With three CPUs or more, a helper
+the run, so every frame has the same framing and scales. With two CPUs or more, a helper
 process renders every other block of frames from the same Scene (viz/movie_frames.py); ffmpeg
 gets the same frames in the same order either way.
 """
@@ -111,9 +111,8 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
     "lab" (default) or "drum": every frame turned by -omega t about the drum's centre, so the
     drum stands still; drum = ((cx, cy), omega) (default: the run configuration's container
     of kind "drum"; needed for a list of Snapshot).
-    processes: 1 or 2 rendering processes (default: 2 with three CPUs or more, as ffmpeg
-    takes one; always 1 with follow=True or when the renderer runs on a GPU); the movie is
-    the same either way.
+    processes: 1 or 2 rendering processes (default: 2 with two CPUs or more; always 1 with
+    follow=True or when the renderer runs on a GPU); the movie is the same either way.
     Raises MovieError (a ValueError) naming the argument or file; no partial movie is left.
     """
     check_colour_by(colour_by)
@@ -134,7 +133,7 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
     if processes is None:
         processes = default_processes(scene, len(times))
     elif processes not in (1, 2) or isinstance(processes, bool):
-        raise MovieError(f"processes: must be 1 or 2 (or None: 2 with three CPUs or more); got {processes!r}")
+        raise MovieError(f"processes: must be 1 or 2 (or None: 2 with two CPUs or more); got {processes!r}")
     tmp = temporary_next_to(path, MovieError)
     gen = None
     try:

@@ -11,10 +11,9 @@ back once its frame is consumed, so the helper runs at most SLOTS frames ahead a
 stays bounded. A helper that fails is reported as a MovieError with its traceback; the
 helper is ended on every way out (done, error, Ctrl-C).
 
-By default a helper is started only with three CPUs or more: ffmpeg's H.264 encoding takes
-about as much CPU as the rendering (some 12 ms a 1280 x 720 frame each, and the raster kernel
-runs on two threads already), so on two CPUs one renderer and ffmpeg keep both busy and a
-second renderer gains nothing (docs/rendering.md has the figures).
+By default a helper is started with two CPUs or more: ffmpeg's H.264 encoding takes about as
+much CPU as the rendering (some 12 ms a 1280 x 720 frame each), and a second renderer still
+shortens the paper movie on two CPUs (docs/rendering.md has the figures).
 
 The follow camera keeps state from frame to frame (its width grows with the frames shown
 so far), so a movie with follow=True is rendered by one process; so is one whose renderer
@@ -33,7 +32,7 @@ from .. import processes
 from .camera import MovieError
 from .scene import Scene
 
-MIN_CPUS = 3  # a renderer each and ffmpeg
+MIN_CPUS = 2  # a renderer each, sharing the CPUs with ffmpeg
 BLOCK = 8  # frames in a row rendered by one process (each block reads one frame more)
 SLOTS = 2 * BLOCK  # frames the helper may render ahead
 _OPEN, _HERE, _HELPER = 0, 1, 2  # who renders an odd block
