@@ -15,7 +15,6 @@ is a third of the table's traffic, the engine's bottleneck in a large dense bed.
 """
 
 
-import numpy as np
 import taichi as ti
 
 STATIC = 0
@@ -66,24 +65,3 @@ class ContactTable:
             self.normal_force[buf, i, q] = fn
             self.tangential_force[buf, i, q] = ft
             self.overlap[buf, i, q] = overlap
-
-    def read(self, n: int) -> dict[str, np.ndarray]:
-        """The current records of the first n discs as flat arrays (snapshot times only)."""
-        p = int(self.parity[None])
-        count = self.count.to_numpy()[p, :n]
-        owner = np.repeat(np.arange(n, dtype=np.int32), count)
-        slot = np.concatenate([np.arange(c) for c in count]) if n else np.zeros(0, int)
-        slot = slot.astype(np.int64)
-
-        def take(f):
-            return f.to_numpy()[p, :n][owner, slot] if len(owner) else f.to_numpy()[p, :0, 0]
-
-        return {
-            "i": owner,
-            "j": take(self.partner).astype(np.int32),
-            "normal_force": take(self.normal_force),
-            "tangential_force": take(self.tangential_force),
-            "overlap": take(self.overlap),
-            "static": take(self.mode) == STATIC,
-            "delta_t": take(self.history)[..., 0],
-        }

@@ -36,6 +36,7 @@ from .forces import DISC, FIRST_WALL_MATERIAL, FLOOR, N_MATERIALS, ContactForces
 from .grid import NeighbourGrid
 from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predict
 from .placement import DiscPlacement, disc_arrays
+from .readback import Readback
 from .state import DiscState
 from .walls import WallSet, check_segment
 
@@ -88,6 +89,7 @@ class Simulation:
         self._touching = ti.field(ti.i32, shape=self.capacity)  # scratch of all_at_rest
         self.placement = DiscPlacement(self.capacity, self.discs, self.grid, self.walls, self.table, self.forces,
                                        self, cfg.rotation)
+        self.readback = Readback(self.discs, self.table)
         self._set_parameters(cfg)
         self._add_configured_boundaries(cfg)
 
@@ -488,8 +490,7 @@ class Simulation:
     def snapshot(self) -> Snapshot:
         """The current state as numpy arrays (tp.Snapshot), contacts included."""
         n = self.n_discs
-        d = self.discs.read(n, self.dt)
-        c = self.table.read(n)
+        d, c = self.readback.read(n, self.dt)
         return Snapshot(
             time=self.time,
             step=self._steps,

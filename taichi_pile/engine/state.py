@@ -12,7 +12,6 @@ derivative r_q = dt^q / q! d^q x / dt^q; gear_phi[k] is the same 5 x 1 for the a
 """
 
 
-import numpy as np
 import taichi as ti
 
 
@@ -58,18 +57,3 @@ class DiscState:
     @ti.func
     def omega(self, i, dt):
         return self.gear_phi[i][1, 0] / dt
-
-    def read(self, n: int, dt: float) -> dict[str, np.ndarray]:
-        """Numpy copies of the first n discs (called at snapshot times only)."""
-        gear = self.gear.to_numpy()[:n]
-        phi = self.gear_phi.to_numpy().reshape(self.capacity, 5)[:n]
-        return {
-            "position": gear[:, 0, :].copy(),
-            "velocity": gear[:, 1, :] / dt,
-            "angle": phi[:, 0].copy(),
-            "omega": phi[:, 1] / dt,
-            "radius": self.radius.to_numpy()[:n],
-            "mass": self.mass.to_numpy()[:n],
-            "force": self.force.to_numpy()[:n],
-            "frozen": self.frozen.to_numpy()[:n].astype(bool),
-        }

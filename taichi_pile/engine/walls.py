@@ -86,9 +86,13 @@ class WallSet:
     def segments(self) -> np.ndarray:
         """(W, 4): each wall's end points now, (a_x, a_y, b_x, b_y)."""
         w = self.count
+        if w == 0:  # no read-back (a launch each) for a world without walls
+            return np.zeros((0, 4))
         return np.concatenate([self.a.to_numpy()[:w], self.b.to_numpy()[:w]], axis=1)
 
     def present(self) -> np.ndarray:
+        if self.count == 0:
+            return np.zeros(0, dtype=bool)
         return self.active.to_numpy()[: self.count].astype(bool)
 
     @ti.kernel
