@@ -524,6 +524,7 @@ class Simulation:
     @ti.kernel
     def _kernel_overlapping_disc(self, x: ti.f64, y: ti.f64, r: ti.f64) -> ti.i32:
         hit = -1
+        ti.loop_config(serialize=ti.static(self.kernel_mode == "serial"))
         for j in range(self.discs.n[None]):
             d = self.grid.separation(ti.Vector([x, y]), self.discs.position(j))
             reach = r + self.discs.radius[j]
