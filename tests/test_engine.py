@@ -206,12 +206,16 @@ def test_reruns_are_bit_identical_on_a_dense_bed(make_sim, mode):
 def test_serial_and_parallel_kernels_agree(make_sim):
     n = 100
     snaps = []
+    builds = []
     for mode in ("serial", "parallel"):
         sim = make_sim(config(numerics=dict(kernel_mode=mode)), capacity=128)
         assert sim.kernel_mode == mode
         snaps.append(settled_block(sim, n, steps=20000))
+        builds.append(sim.neighbour_builds)
     a, b = snaps
     assert np.abs(a.position - b.position).max() < 1e-9
+    # the parallel mode launches the build only when its predictor asks: the same rebuilds
+    assert builds[0] == builds[1] > 1
     assert len(a.contacts) == len(b.contacts) > n / 2
 
 

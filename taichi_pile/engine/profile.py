@@ -26,8 +26,9 @@ class PhaseProfiler:
         sim = self.sim
         phases = dict(zip(PHASES, (sim._phase_predict, sim._phase_build, sim._phase_forces, sim._phase_correct)))
         sim.table.record[None] = int(steps == 0)
-        for phase in phases.values():
-            self._kernel_phase(phase)
+        for name, phase in phases.items():
+            if self._runs(name):
+                self._kernel_phase(phase)
         self._kernel_flip()
         sim._steps += 1
         seconds = dict.fromkeys(PHASES, 0.0)
@@ -37,7 +38,8 @@ class PhaseProfiler:
             sim.table.record[None] = int(k + 1 == steps)  # as in advance(): the last step's forces
             for name, phase in phases.items():
                 t0 = time.perf_counter()
-                self._kernel_phase(phase)
+                if self._runs(name):
+                    self._kernel_phase(phase)
                 if name == "correct":
                     self._kernel_flip()
                 ti.sync()
@@ -45,6 +47,12 @@ class PhaseProfiler:
         sim._steps += int(steps)
         sim._check()
         return {"steps": int(steps), "seconds": seconds, "rebuilds": sim.neighbour_builds - builds}
+
+    def _runs(self, name: str) -> bool:
+        """Whether the phase runs now: as in advance(), the parallel mode launches the build
+        only when the predictor requested one (the serial kernel's build loops then have no
+        trips)."""
+        return name != "rebuild" or self.serial or bool(self.sim.grid.rebuild_requested[None])
 
     @ti.kernel
     def _kernel_phase(self, phase: ti.template()):

@@ -7,12 +7,12 @@ is the only place that knows the order of the phases of a time step:
 
 Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` time steps inside
 one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
-600 discs a few us; half neighbour lists, each pair once); "parallel" launches one kernel a step
-whose phases are parallel loops over discs (large systems, GPUs) with full neighbour lists: each
-disc sums the forces on itself, a pair is evaluated from its owner's side so both discs get the
-same numbers, and no float atomics are needed. Both are deterministic.
+600 discs a few us; half neighbour lists, each pair once); "parallel" launches two kernels a step
+(three with a rebuild) whose phases are parallel loops over discs (large systems, GPUs) with full
+neighbour lists: each disc sums the forces on itself, a pair is evaluated from its owner's side
+so both discs get the same numbers, and no float atomics are needed. Both are deterministic.
 
-The module is long (about 620 lines) for one reason: a Taichi kernel is a method of the
+The module is long (about 640 lines) for one reason: a Taichi kernel is a method of the
 data-oriented object that owns the fields it touches, so the kernels that add discs, step,
 and read back live with the Simulation that owns every field. The physics is in forces.py and
 laws.py, the neighbour search in grid.py, the walls in walls.py, the error messages in errors.py.
@@ -316,6 +316,11 @@ class Simulation:
         # the walls to the time of the predicted state (a moving one may request a rebuild)
         self.walls.move(ti.cast(self._clock[None] + 1, ti.f64) * self._dt[None], half_skin2, self.grid.rebuild_requested)
         for i in range(n):
+            # this step's force sums start here, saving the force phase a pass over the discs
+            self.discs.force[i] = ti.Vector([0.0, 0.0])
+            self.discs.torque[i] = 0.0
+            self.discs.stability_rate[i] = 0.0
+            self.discs.n_static[i] = 0
             g = gear_predict(self.discs.gear[i])
             self.discs.gear[i] = g
             self.grid.wrap(i, self.discs)  # periodic x: back into [0, L)
@@ -327,12 +332,7 @@ class Simulation:
 
     @ti.func
     def _phase_forces(self, n):
-        dt = self._dt[None]
-        for i in range(n):
-            self.discs.force[i] = ti.Vector([0.0, 0.0])
-            self.discs.torque[i] = 0.0
-            self.discs.stability_rate[i] = 0.0
-            self.discs.n_static[i] = 0
+        dt = self._dt[None]  # the force sums were cleared by the predictor
         for i in range(n):
             self.forces.evaluate(i, self.discs, self.grid, self.walls, self.table, self.errors, dt)
 
@@ -390,11 +390,20 @@ class Simulation:
                 break
         return done
 
+    # the parallel mode's step in two kernels, with the rebuild between them only when the
+    # predictor requested one (advance): a parallel loop costs some 70 us to start on the CPU
+    # even with nothing to do, and the grid's build is a dozen of them
     @ti.kernel
-    def _kernel_step_parallel(self, record: ti.i32):
+    def _kernel_predict_parallel(self):
+        self._phase_predict(self.discs.n[None])
+
+    @ti.kernel
+    def _kernel_forces_correct_parallel(self, record: ti.i32):
         n = self.discs.n[None]
         self.table.record[None] = record
-        self._step(n)
+        self._phase_forces(n)
+        self._phase_correct(n)
+        self._clock[None] += 1
         self.table.parity[None] = 1 - self.table.parity[None]
 
     @ti.kernel
@@ -431,7 +440,10 @@ class Simulation:
             for k in range(steps):
                 # the forces are recorded at the last step, and before every error check (an
                 # error stops the run there)
-                self._kernel_step_parallel(int(k + 1 == steps or (k + 1) % check_every == 0))
+                self._kernel_predict_parallel()
+                if self.grid.rebuild_requested[None]:  # the phases of _step, in its order
+                    self._kernel_rebuild()
+                self._kernel_forces_correct_parallel(int(k + 1 == steps or (k + 1) % check_every == 0))
                 self._steps += 1
                 if (k + 1) % check_every == 0 and self.errors.code[None] != 0:
                     break

@@ -121,6 +121,7 @@ class WallSet:
     @ti.func
     def move(self, t, half_skin2, rebuild_requested: ti.template()):
         """Every wall to time t; request a rebuild if one moved skin/2 since the last build."""
+        ti.loop_config(serialize=True)  # a few walls: not worth a parallel loop's start-up
         for w in range(self.n[None]):
             self._place(w, t)
             da, db = self.a[w] - self.a_build[w], self.b[w] - self.b_build[w]
