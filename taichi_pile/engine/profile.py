@@ -26,9 +26,10 @@ class PhaseProfiler:
         sim = self.sim
         phases = dict(zip(PHASES, (sim._phase_predict, sim._phase_build, sim._phase_forces, sim._phase_correct)))
         sim.table.record[None] = int(steps == 0)
-        for name, phase in phases.items():
-            if self._runs(name):
-                self._kernel_phase(phase)
+        # the untimed step runs every phase, so that all compile here (a build with no
+        # request runs loops of no trips)
+        for phase in phases.values():
+            self._kernel_phase(phase)
         self._kernel_flip()
         sim._steps += 1
         seconds = dict.fromkeys(PHASES, 0.0)

@@ -391,8 +391,8 @@ class Simulation:
         return done
 
     # the parallel mode's step in two kernels, with the rebuild between them only when the
-    # predictor requested one (advance): a parallel loop costs some 70 us to start on the CPU
-    # even with nothing to do, and the grid's build is a dozen of them
+    # predictor requested one (advance): a parallel loop costs some 20-30 us to start on the
+    # CPU even with nothing to do, and the grid's build is a dozen of them
     @ti.kernel
     def _kernel_predict_parallel(self):
         self._phase_predict(self.discs.n[None])
