@@ -426,7 +426,7 @@ class Numerics:
     rebuilt when a disc has moved skin/2. max_neighbours / max_contacts: per-disc capacity of
     the neighbour list and of the contact-history table (a full one raises, never drops).
     kernel_mode: "serial" runs many steps in one kernel launch (deterministic, best for small
-    systems on the CPU); "parallel" launches one parallel kernel per phase per step; "auto"
+    systems on the CPU); "parallel" launches two kernels of parallel loops a step; "auto"
     picks serial up to `parallel_above` discs on the CPU and parallel otherwise (and always
     parallel on a GPU). On a 2-core CPU the two break even at about 100,000 discs
     (`taichi-pile bench`), hence the default; many-core machines may want it lower.
