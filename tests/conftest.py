@@ -6,8 +6,27 @@ import warnings
 
 import pytest
 
+import numpy as np
+
 import taichi_pile as tp
+from taichi_pile.engine import simulation
 from taichi_pile.engine.simulation import structure
+
+# The parallel kernel cuts the discs into blocks of at least BLOCK_MIN (1,024) discs, so that a
+# test world of a few hundred discs would be one block, and the code of the pairs across two
+# blocks would go untested. Here every block holds as few discs as 32 blocks allow: worlds
+# of up to 32 discs have full lists (a block a disc), larger ones both kinds of pairs.
+simulation.BLOCK_MIN = 1
+
+
+def listed_entries(sim, pairs) -> int:
+    """How many list entries the pairs (i, j), i < j, make: one in half lists, and in the
+    parallel lists two for a pair whose discs lie in two blocks (grid.py)."""
+    pairs = np.asarray(pairs).reshape(-1, 2)
+    if not sim.grid.blocks:
+        return len(pairs)
+    size = sim.grid.block_size_for(sim.n_discs)
+    return len(pairs) + int(np.count_nonzero(pairs[:, 0] // size != pairs[:, 1] // size))
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import taichi_pile as tp
-from conftest import config
+from conftest import config, listed_entries
 from taichi_pile.experiments.bench import settling_block
 
 M, G, K = 0.05, 9.81, 1e5
@@ -115,7 +115,7 @@ def test_a_full_contact_table_raises_and_names_the_setting(make_sim):
 
 def test_a_full_neighbour_list_raises_and_names_the_setting(make_sim):
     """Adding discs builds the lists for their initial contacts: the third neighbour of disc 0
-    (full lists) or the disc that brings it there (half lists) is refused when it is added."""
+    (parallel lists) or the disc that brings it there (half lists) is refused when it is added."""
     sim = make_sim(config(numerics=dict(max_neighbours=2)))
     sim.add_disc((0.0, 0.5), 0.02)
     with pytest.raises(tp.CapacityError, match="neighbour list is full.*numerics.max_neighbours"):
@@ -166,7 +166,7 @@ def test_one_contact_above_the_warning_level_warns(make_sim):
         sim.advance(100)
 
 
-def test_parallel_kernel_full_lists_match_brute_force(make_sim):
+def test_parallel_kernel_lists_match_brute_force(make_sim):
     rng = np.random.default_rng(11)
     sim = make_sim(config(gravity=(0.0, 0.0), numerics=dict(kernel_mode="parallel")), capacity=512)
     random_discs(sim, 300, rng)
@@ -174,8 +174,11 @@ def test_parallel_kernel_full_lists_match_brute_force(make_sim):
     s = sim.snapshot()
     got = set(map(tuple, sim.neighbour_pairs().tolist()))
     assert got == brute_force_pairs(s.position, s.radius, sim.cfg.numerics.skin) and len(got) > 20
-    # full lists: each pair stands in both discs' lists
-    assert sim.grid.n_neighbours.to_numpy()[:300].sum() == 2 * len(got)
+    # a pair within a block stands in its first disc's list, one across two blocks in both
+    size = sim.grid.block_size_for(300)
+    across = sum(i // size != j // size for i, j in got)
+    assert 300 // size >= 8 and 0 < across < len(got)  # both kinds of pairs are there
+    assert sim.grid.n_neighbours.to_numpy()[:300].sum() == listed_entries(sim, sorted(got))
 
 
 @pytest.mark.parametrize("mode", ["serial", "parallel"])

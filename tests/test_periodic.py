@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import config
+from conftest import config, listed_entries
 from taichi_pile.experiments.bench import settling_block
 
 MODES = ["serial", "parallel"]
@@ -131,8 +131,8 @@ def test_neighbour_lists_equal_a_brute_force_minimum_image_search(make_sim, mode
         assert got == minimum_image_pairs(s.position, s.radius, skin, length)
         across = [p for p in got if abs(s.position[p[0], 0] - s.position[p[1], 0]) > length / 2]
         assert len(got) > 50 and len(across) >= 5  # pairs across x = L are found
-        if mode == "parallel":  # full lists: each pair in both discs' lists, once
-            assert sim.grid.n_neighbours.to_numpy()[: len(rad)].sum() == 2 * len(got)
+        # each pair once, or in the parallel lists a pair across two blocks in both discs' lists
+        assert sim.grid.n_neighbours.to_numpy()[: len(rad)].sum() == listed_entries(sim, sorted(got))
         assert 0.0 <= s.position[:, 0].min() and s.position[:, 0].max() < length
         sim.advance(5000)  # 0.05 s at 0.1 m/s: discs cross x = L
 

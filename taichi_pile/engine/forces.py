@@ -189,13 +189,15 @@ class Materials:
 class ContactForces:
     """The force phase: every disc evaluates its floor contact and the pairs it owns."""
 
-    def __init__(self, materials: Materials, rotation: bool, full_lists: bool = False):
+    def __init__(self, materials: Materials, rotation: bool, blocks: bool = False):
         self.materials = materials
         self.rotation = rotation
-        # full neighbour lists (parallel kernels): each disc sums the forces on itself only,
-        # with no atomics, and a pair is evaluated from its owner's side (the smaller index),
-        # so that both discs get bit-identical numbers and the owner alone writes the record
-        self.full_lists = full_lists
+        # the parallel lists of grid.py (blocks of discs, one thread a block): a pair within
+        # i's block is evaluated once and its reaction stored straight into j, as with half
+        # lists; a pair across two blocks is evaluated by both discs from its owner's side (the
+        # smaller index), so both get bit-identical numbers, each keeps its own share and the
+        # owner alone writes the record. No disc of another block is written: no atomics.
+        self.blocks = blocks
         self.max_overlap = ti.field(ti.f64, shape=())
         self.max_overlap_ratio = ti.field(ti.f64, shape=())  # overlap / smaller radius
         self.floor = ti.field(ti.i32, shape=())  # 1: the floor y = 0 is there (domain.floor)
@@ -316,12 +318,21 @@ class ContactForces:
                     slot += 1
                     deepest = ti.max(deepest, delta_w)
                     deepest_ratio = ti.max(deepest_ratio, delta_w / r_i)
-        # the pairs of the neighbour list: (i, j > i), or every j with full lists
+        # the pairs of the neighbour list: (i, j > i), and with blocks every j of another block
+        first, end = 0, 0  # i's block, [first, end)
+        if ti.static(self.blocks):
+            size = grid.block_size(discs.n[None])
+            first = grid.block_of(i, discs.n[None]) * size
+            end = first + size
         for q in range(grid.count(i)):
             j = grid.neighbour(i, q)
             a, b = i, j  # the pair as its owner a sees it
-            if ti.static(self.full_lists):
+            local = True  # i evaluates the pair for both discs
+            if ti.static(self.blocks):
                 a, b = ti.min(i, j), ti.max(i, j)
+                local = j >= first and j < end
+                if local and j < i:  # listed on both sides (lists an older engine saved): j's turn
+                    continue
             d = grid.separation(discs.position(a), discs.position(b))
             r_a, r_b = discs.radius[a], discs.radius[b]
             reach = r_a + r_b
@@ -351,13 +362,21 @@ class ContactForces:
                     tau_i += ti.select(owns, torque_r, -torque_r)
                     rate_i += slope_r / discs.inertia[i]
                 n_static_i += static
-                if ti.static(not self.full_lists):  # half lists: j's share, atomically
+                if ti.static(not self.blocks):  # half lists: j's share
                     discs.force[j] -= f
                     if ti.static(self.rotation):
                         discs.torque[j] += -r_b * f_t - torque_r
                         discs.stability_rate[j] += slope_r / discs.inertia[j]
                     discs.stability_rate[j] += static * self._stability_rate(gamma_t, gamma_n, m_b)
                     discs.n_static[j] += static
+                elif local:  # j is of i's block, whose thread alone writes it: plain stores
+                    discs.force[j] = discs.force[j] - f
+                    rate_j = static * self._stability_rate(gamma_t, gamma_n, m_b)
+                    if ti.static(self.rotation):
+                        discs.torque[j] = discs.torque[j] + (-r_b * f_t - torque_r)
+                        rate_j += slope_r / discs.inertia[j]
+                    discs.stability_rate[j] = discs.stability_rate[j] + rate_j
+                    discs.n_static[j] = discs.n_static[j] + static
                 deepest = ti.max(deepest, reach - dist)
                 deepest_ratio = ti.max(deepest_ratio, (reach - dist) / ti.min(r_a, r_b))
         if slot > table.max_contacts:
@@ -368,11 +387,12 @@ class ContactForces:
             ti.atomic_max(self.max_overlap[None], deepest)
         if deepest_ratio > self.max_overlap_ratio[None]:
             ti.atomic_max(self.max_overlap_ratio[None], deepest_ratio)
-        discs.force[i] += f_i
+        # with blocks, the plain stores of one thread (an augmented assignment would be atomic)
+        discs.force[i] = discs.force[i] + f_i
         if ti.static(self.rotation):
-            discs.torque[i] += tau_i
-        discs.stability_rate[i] += rate_i
-        discs.n_static[i] += n_static_i
+            discs.torque[i] = discs.torque[i] + tau_i
+        discs.stability_rate[i] = discs.stability_rate[i] + rate_i
+        discs.n_static[i] = discs.n_static[i] + n_static_i
 
     @ti.func
     def _stability_rate(self, gamma_t, gamma_n, m):

@@ -1,8 +1,11 @@
 """Dynamic-grid neighbour search (Verlet list over a counting-sorted uniform grid).
 
 The grid knows no physics: it reads positions and radii and writes, for each disc i, the
-discs j > i whose surfaces are closer than `skin` (a half list: each pair once), or with
-`full` every such j != i (each pair twice, for force sums without atomics).
+discs j > i whose surfaces are closer than `skin` (a half list: each pair once). With `blocks`
+(the parallel kernel) the discs are cut into blocks of consecutive indices, which the force
+phase runs one block a thread: within a block each pair is listed once (j > i), a pair whose
+discs lie in two blocks is listed on both sides, so that each block's thread writes only to
+its own discs. Blocks of one disc (a GPU) make full lists: every such j != i.
 
 A build: (1) the bounding box of the live discs and the largest radius; cells are
 2 R_max + skin wide, so every candidate pair lies in neighbouring cells; (2) counting sort:
@@ -34,6 +37,14 @@ import taichi as ti
 from .errors import ERR_NEIGHBOUR_OVERFLOW, ERR_NON_FINITE
 
 
+def block_size(n, smallest, count):
+    """Discs a block of the parallel lists holds, for n discs: n / count, at least `smallest`."""
+    return max(smallest, (n + count - 1) // count)
+
+
+_block_size = ti.func(block_size)
+
+
 @ti.func
 def _finite(x):
     """False for NaN and for a disc that ran away (|x| >= 1e30 m)."""
@@ -42,10 +53,14 @@ def _finite(x):
 
 @ti.data_oriented
 class NeighbourGrid:
-    def __init__(self, capacity: int, max_neighbours: int, skin: float, errors, full: bool = False,
+    def __init__(self, capacity: int, max_neighbours: int, skin: float, errors, blocks=None,
                  periodic: bool = False):
         self.capacity = int(capacity)
-        self.full = full  # every j != i (for per-disc parallel force sums), not only j > i
+        # None: half lists; (smallest block, most blocks): the parallel kernel's blocks, whose
+        # size block_size(n) follows from n alone, so that the lists, and with them every
+        # force sum, are the same on any number of threads
+        self.blocks = blocks is not None
+        self.block_min, self.block_count = blocks if self.blocks else (1, 1)
         # compiled in: an open x pays nothing for the periodic code (its L is the run-time `period`)
         self.periodic = periodic
         self.max_neighbours = int(max_neighbours)
@@ -139,14 +154,14 @@ class NeighbourGrid:
             self.cell_start[c + 1] = self.cell_start[c] + self.cell_count[c]
         for i in range(m):
             self.sorted_ids[self.cell_start[self.bucket[i]] + self.rank[i]] = i
-        if ti.static(self.full):
+        if ti.static(self.blocks):
             # parallel ranks come in thread order: sort each bucket by disc index, so that the
             # lists, and with them the order of every force sum, are the same on every run
             for c in range(self.n_cells[None] * self.rebuild_requested[None]):
                 self._sort_bucket(self.cell_start[c], self.cell_start[c + 1])
         # (3) neighbour lists
         for i in range(m):
-            self._list_of(i, discs)
+            self._list_of(i, n, discs)
             discs.x_build[i] = discs.position(i)
         if self.rebuild_requested[None]:
             self.builds[None] += 1
@@ -164,8 +179,11 @@ class NeighbourGrid:
             self.sorted_ids[t + 1] = v
 
     @ti.func
-    def _list_of(self, i, discs: ti.template()):
+    def _list_of(self, i, n, discs: ti.template()):
         xi = discs.position(i)
+        first = 0  # the first disc of i's block (parallel lists)
+        if ti.static(self.blocks):
+            first = self.block_of(i, n) * self.block_size(n)
         ri = discs.radius[i]
         cxy = self.cell_xy[i]
         hashed = self.hashed[None]
@@ -193,7 +211,10 @@ class NeighbourGrid:
                     near_x = dcx <= 1
                     if ti.static(self.periodic):
                         near_x = near_x or dcx >= nx - 1  # columns 0 and nx-1 touch
-                    if (j != i if ti.static(self.full) else j > i) and near_x and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
+                    listed = j > i  # or j of an earlier block (parallel lists)
+                    if ti.static(self.blocks):
+                        listed = j > i or j < first
+                    if listed and near_x and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
                         d = self.separation(xi, discs.position(j))
                         reach = ri + discs.radius[j] + self.skin[None]
                         if d.dot(d) < reach * reach:
@@ -260,8 +281,20 @@ class NeighbourGrid:
                 f"periodic_x >= {3.0 * cell:g} m (or smaller discs)")
 
     @ti.func
+    def block_size(self, n):
+        return _block_size(n, self.block_min, self.block_count)
+
+    def block_size_for(self, n: int) -> int:
+        """Discs a block of the parallel lists holds when there are n discs (tests, diagnostics)."""
+        return block_size(n, self.block_min, self.block_count)
+
+    @ti.func
+    def block_of(self, i, n):
+        return i // self.block_size(n)
+
+    @ti.func
     def count(self, i):
-        """How many discs are in i's list (j > i, or every j != i with full lists)."""
+        """How many discs are in i's list (j > i; with blocks also j of other blocks)."""
         return self.n_neighbours[i]
 
     @ti.func

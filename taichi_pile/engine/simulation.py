@@ -72,15 +72,16 @@ class Simulation:
 
         self.errors = ErrorRecord()
         self.discs = DiscState(self.capacity)
-        full = mode == "parallel"  # per-disc force sums: deterministic, no atomics
-        self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors, full,
+        parallel = mode == "parallel"
+        self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors,
+                                  _blocks(self.arch, self.capacity) if parallel else None,
                                   periodic=self._structure["periodic"])
         self.table = ContactTable(self.capacity, num.max_contacts, cfg.rotation)
         self.walls = WallSet(self.capacity, self.errors)
         self._wall_materials: list = []  # the distinct wall materials, from FIRST_WALL_MATERIAL on
         self._clock = ti.field(ti.i64, shape=())  # the kernels' copy of the step count
         self.materials = Materials()
-        self.forces = ContactForces(self.materials, cfg.rotation, full_lists=full)
+        self.forces = ContactForces(self.materials, cfg.rotation, blocks=parallel)
         self._dt = ti.field(ti.f64, shape=())
         self._gravity = ti.Vector.field(2, ti.f64, shape=())
         self._coef = ti.field(ti.f64, shape=5)
@@ -333,8 +334,17 @@ class Simulation:
     @ti.func
     def _phase_forces(self, n):
         dt = self._dt[None]  # the force sums were cleared by the predictor
-        for i in range(n):
-            self.forces.evaluate(i, self.discs, self.grid, self.walls, self.table, self.errors, dt)
+        if ti.static(self.grid.blocks):  # a block of discs, in index order, by one thread
+            size = self.grid.block_size(n)
+            spread = SPREAD if ti.static(self.arch == "cpu") else 1
+            for k in range((n + size - 1) // size * spread):
+                if k % spread == 0:
+                    b = k // spread
+                    for i in range(b * size, ti.min(b * size + size, n)):
+                        self.forces.evaluate(i, self.discs, self.grid, self.walls, self.table, self.errors, dt)
+        else:
+            for i in range(n):
+                self.forces.evaluate(i, self.discs, self.grid, self.walls, self.table, self.errors, dt)
 
     @ti.func
     def _phase_correct(self, n):
@@ -611,6 +621,23 @@ class Simulation:
 
         return checkpoint.load(cls, path)
 
+
+
+# The parallel kernel's blocks of discs (grid.py) on the CPU: about BLOCKS of them, for
+# threads that finish at nearly the same time, but at least BLOCK_MIN discs each, so that few
+# pairs cross two blocks (those are evaluated twice). On a GPU each disc is a block of its own
+# (full lists: one thread a disc).
+BLOCKS = 32
+BLOCK_MIN = 1024
+# Taichi's CPU runtime (1.7) gives a thread its loop's iterations 512 at a time, whatever
+# loop_config says: a loop of 64 iterations runs on one thread. So the block loop spreads each
+# block over SPREAD iterations, the first of which runs it, and threads take blocks one by one.
+SPREAD = 512
+
+
+def _blocks(arch: str, capacity: int) -> tuple[int, int]:
+    """(smallest block, most blocks) of the parallel lists (NeighbourGrid's `blocks`)."""
+    return (BLOCK_MIN, BLOCKS) if arch == "cpu" else (1, max(1, capacity))
 
 
 def _glued(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
