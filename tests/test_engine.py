@@ -168,8 +168,14 @@ def test_one_contact_above_the_warning_level_warns(make_sim):
 
 def test_parallel_kernel_lists_match_brute_force(make_sim):
     rng = np.random.default_rng(11)
+    pos, rad = np.zeros((0, 2)), np.zeros(0)
+    while len(rad) < 300:  # at random in a strip, not overlapping
+        p, r = rng.uniform((0.0, 0.2), (3.0, 0.5)), rng.uniform(0.0075, 0.025)
+        if np.all(np.linalg.norm(pos - p, axis=1) > rad + r):
+            pos, rad = np.vstack([pos, p]), np.append(rad, r)
+    order = np.argsort(pos[:, 0])  # along the strip: most neighbours in the same block
     sim = make_sim(config(gravity=(0.0, 0.0), numerics=dict(kernel_mode="parallel")), capacity=512)
-    random_discs(sim, 300, rng)
+    sim.add_discs(pos[order], rad[order])
     sim.rebuild_neighbours()
     s = sim.snapshot()
     got = set(map(tuple, sim.neighbour_pairs().tolist()))
