@@ -428,15 +428,15 @@ class Numerics:
     kernel_mode: "serial" runs many steps in one kernel launch (deterministic, best for small
     systems on the CPU); "parallel" launches two kernels of parallel loops a step; "auto"
     picks serial up to `parallel_above` discs on the CPU and parallel otherwise (and always
-    parallel on a GPU). On a 2-core CPU the two break even at about 100,000 discs
-    (`taichi-pile bench`), hence the default; many-core machines may want it lower.
+    parallel on a GPU). On a 2-core CPU the two break even at about 50,000 discs of a dense
+    bed (`taichi-pile bench`), hence the default; many-core machines may want it lower.
     """
 
     skin: float = 0.004
     max_neighbours: int = 48
     max_contacts: int = 16
     kernel_mode: str = "auto"
-    parallel_above: int = 100_000
+    parallel_above: int = 50_000
 
     def validate(self, prefix: str = "numerics") -> None:
         _positive(f"{prefix}.skin", self.skin)

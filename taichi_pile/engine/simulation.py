@@ -8,9 +8,10 @@ is the only place that knows the order of the phases of a time step:
 Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` time steps inside
 one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
 600 discs a few us; half neighbour lists, each pair once); "parallel" launches two kernels a step
-(three with a rebuild) whose phases are parallel loops over discs (large systems, GPUs) with full
-neighbour lists: each disc sums the forces on itself, a pair is evaluated from its owner's side
-so both discs get the same numbers, and no float atomics are needed. Both are deterministic.
+(three with a rebuild) whose phases are parallel loops (large systems, GPUs); its force phase
+runs blocks of consecutive discs, a thread a block, with the lists of grid.py: a pair within a
+block evaluated once for both discs, a pair across two blocks by each from its owner's side, so
+that no thread writes another's discs and no float atomics are needed. Both are deterministic.
 
 The module is long (about 640 lines) for one reason: a Taichi kernel is a method of the
 data-oriented object that owns the fields it touches, so the kernels that add discs, step,
