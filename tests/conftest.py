@@ -4,9 +4,8 @@
 import os
 import warnings
 
-import pytest
-
 import numpy as np
+import pytest
 
 import taichi_pile as tp
 from taichi_pile.engine import simulation
