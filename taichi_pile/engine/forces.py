@@ -257,11 +257,10 @@ class ContactForces:
         return f, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n, torque_r, slope_r
 
     @ti.func
-    def evaluate(self, i, first, end, discs: ti.template(), grid: ti.template(), walls: ti.template(),
-                 table: ti.template(), errors: ti.template(), dt):
+    def evaluate(self, i, discs: ti.template(), grid: ti.template(), walls: ti.template(), table: ti.template(),
+                 errors: ti.template(), dt):
         """Forces of disc i's contacts at the predicted state (the floor, the walls, the
-        discs, in that order); writes i's new records. [first, end): i's block of discs
-        (parallel lists; unused with half lists)."""
+        discs, in that order); writes i's new records."""
         old = table.parity[None]
         new = 1 - old
         x_i = discs.position(i)
@@ -320,6 +319,11 @@ class ContactForces:
                     deepest = ti.max(deepest, delta_w)
                     deepest_ratio = ti.max(deepest_ratio, delta_w / r_i)
         # the pairs of the neighbour list: (i, j > i), and with blocks every j of another block
+        first, end = 0, 0  # i's block, [first, end)
+        if ti.static(self.blocks):
+            size = grid.block_size(discs.n[None])
+            first = grid.block_of(i, discs.n[None]) * size
+            end = first + size
         for q in range(grid.count(i)):
             j = grid.neighbour(i, q)
             a, b = i, j  # the pair as its owner a sees it

@@ -160,9 +160,8 @@ class NeighbourGrid:
             for c in range(self.n_cells[None] * self.rebuild_requested[None]):
                 self._sort_bucket(self.cell_start[c], self.cell_start[c + 1])
         # (3) neighbour lists
-        size = self.block_size(n)
         for i in range(m):
-            self._list_of(i, i // size * size, discs)
+            self._list_of(i, n, discs)
             discs.x_build[i] = discs.position(i)
         if self.rebuild_requested[None]:
             self.builds[None] += 1
@@ -180,9 +179,11 @@ class NeighbourGrid:
             self.sorted_ids[t + 1] = v
 
     @ti.func
-    def _list_of(self, i, first, discs: ti.template()):
-        """Disc i's list; first: the first disc of i's block (parallel lists)."""
+    def _list_of(self, i, n, discs: ti.template()):
         xi = discs.position(i)
+        first = 0  # the first disc of i's block (parallel lists)
+        if ti.static(self.blocks):
+            first = self.block_of(i, n) * self.block_size(n)
         ri = discs.radius[i]
         cxy = self.cell_xy[i]
         hashed = self.hashed[None]
@@ -286,6 +287,10 @@ class NeighbourGrid:
     def block_size_for(self, n: int) -> int:
         """Discs a block of the parallel lists holds when there are n discs (tests, diagnostics)."""
         return block_size(n, self.block_min, self.block_count)
+
+    @ti.func
+    def block_of(self, i, n):
+        return i // self.block_size(n)
 
     @ti.func
     def count(self, i):

@@ -340,14 +340,12 @@ class Simulation:
             spread = SPREAD if ti.static(self.arch == "cpu") else 1
             for k in range((n + size - 1) // size * spread):
                 if k % spread == 0:
-                    first = k // spread * size
-                    end = ti.min(first + size, n)
-                    for i in range(first, end):
-                        self.forces.evaluate(i, first, end, self.discs, self.grid, self.walls, self.table,
-                                             self.errors, dt)
+                    b = k // spread
+                    for i in range(b * size, ti.min(b * size + size, n)):
+                        self.forces.evaluate(i, self.discs, self.grid, self.walls, self.table, self.errors, dt)
         else:
             for i in range(n):
-                self.forces.evaluate(i, 0, n, self.discs, self.grid, self.walls, self.table, self.errors, dt)
+                self.forces.evaluate(i, self.discs, self.grid, self.walls, self.table, self.errors, dt)
 
     @ti.func
     def _phase_correct(self, n):
