@@ -51,6 +51,88 @@ def test_neighbour_search_matches_brute_force_as_discs_move(make_sim):
     assert np.abs(np.diff(boxes, axis=0)).min(axis=1).max() > 1e-3  # the grid bounds moved
 
 
+def unlisted_gaps(sim, period=0.0):
+    """For the current lists: every pair of discs not listed, as (i, j, gap between surfaces);
+    with a periodic x of length `period`, by the minimum image."""
+    s = sim.snapshot()
+    d = s.position[:, None, :] - s.position[None, :, :]
+    if period:
+        d[..., 0] -= period * np.round(d[..., 0] / period)
+    gap = np.linalg.norm(d, axis=2) - s.radius[:, None] - s.radius[None, :]
+    listed = np.zeros_like(gap, dtype=bool)
+    for i, j in sim.neighbour_pairs().tolist():
+        listed[i, j] = listed[j, i] = True
+    i, j = np.nonzero(np.triu(~listed, k=1))
+    return i, j, gap[i, j]
+
+
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+@pytest.mark.parametrize("period", [0.0, 2.7])
+def test_rebuild_margins_keep_every_unlisted_pair_apart_until_the_next_build(make_sim, mode, period):
+    """A disc far from all others may move more than skin/2 before a rebuild: half its gap to
+    the nearest of them (grid.py). The trigger is safe if, for every pair not in the lists, the
+    two margins together never exceed the gap; and for every wall not listed, the disc's margin
+    and the wall's skin/2. Open and periodic x."""
+    rng = np.random.default_rng(5)
+    cfg = config(gravity=(0.0, 0.0), domain=dict(periodic_x=period), numerics=dict(kernel_mode=mode))
+    sim = make_sim(cfg, capacity=512)
+    random_discs(sim, 200, rng, box=0.5)  # a crowd, and a sparse cloud above it
+    for _ in range(60):
+        p, r = rng.uniform((-1.0, 0.8), (1.5, 3.0)), rng.uniform(0.0075, 0.025)
+        if sim.overlapping_disc(p, r) < 0:
+            sim.add_disc(p, r)
+    if not period:
+        sim.add_wall((-1.2, 0.0), (-1.2, 3.5))
+        sim.add_wall((1.0, 0.1), (1.3, 0.4))
+    skin = sim.cfg.numerics.skin
+    sim.rebuild_neighbours()
+    margin = np.sqrt(sim.grid.margin2.to_numpy()[: sim.n_discs])
+    assert margin.min() == pytest.approx(skin / 2) and np.count_nonzero(margin > 2 * skin) > 20
+    i, j, gap = unlisted_gaps(sim, period)
+    assert len(gap) > 1000 and np.all(gap >= margin[i] + margin[j])
+    pos, rad = sim.snapshot().position, sim.snapshot().radius
+    near = sim.walls.near.to_numpy()
+    n_near = sim.walls.n_near.to_numpy()
+    for w, seg in enumerate(sim.wall_segments()):
+        a, b = seg[:2], seg[2:]
+        t = np.clip(((pos - a) @ (b - a)) / ((b - a) @ (b - a)), 0.0, 1.0)
+        wall_gap = np.linalg.norm(pos - (a + t[:, None] * (b - a)), axis=1) - rad
+        unlisted = np.array([w not in near[k, : n_near[k]] for k in range(sim.n_discs)])
+        assert np.all(wall_gap[unlisted] >= margin[unlisted] + skin / 2)
+
+
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+def test_discs_thrown_onto_a_heap_meet_every_partner_in_the_lists(make_sim, mode):
+    """Discs thrown at 5 m/s onto a heap, with margins larger than skin/2 while they
+    fly: after every step, every touching pair is in the lists (a missed contact would let
+    two discs pass into each other)."""
+    rng = np.random.default_rng(9)
+    sim = make_sim(config(numerics=dict(kernel_mode=mode)), capacity=256)
+    random_discs(sim, 80, rng, box=0.3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        sim.advance(50000)  # the heap falls onto the floor
+    top = sim.snapshot().position[:, 1].max()
+    for k in range(14):
+        sim.add_disc((0.015 + 0.02 * k, top + 0.02 + 0.005 * k), 0.005 + 0.0003 * k, velocity=(0.0, -5.0))
+    builds, landed = sim.neighbour_builds, 0
+    n = sim.n_discs
+    radius = sim.discs.radius.to_numpy()[:n]
+    reach = radius[:, None] + radius[None, :]
+    for _ in range(3000):
+        sim.advance(1)
+        x = sim.discs.gear.to_numpy()[:n, 0, :]
+        touch = np.triu(np.linalg.norm(x[:, None] - x[None, :], axis=2) < reach, k=1)
+        listed = np.zeros_like(touch)
+        pairs = sim.neighbour_pairs()
+        listed[pairs[:, 0], pairs[:, 1]] = True
+        missed = np.argwhere(touch & ~listed)
+        assert len(missed) == 0, f"touching but not listed after step {sim.step_count}: {missed.tolist()}"
+        landed = max(landed, np.count_nonzero(touch[:, 80:].any(axis=0) | touch[80:].any(axis=1)))
+    assert landed >= 8  # the thrown discs did land (0.02-0.09 m above the heap at 5 m/s: 3,000 steps)
+    assert 3000 / (sim.neighbour_builds - builds) > 3  # and margins above skin/2 were in play
+
+
 def test_neighbour_search_with_hashed_cells_matches_brute_force(make_sim):
     """A disc far away makes the box need more cells than the capacity: cells are hashed."""
     rng = np.random.default_rng(3)

@@ -79,6 +79,9 @@ class NeighbourGrid:
         self.neighbours = ti.field(i32)
         ti.root.dense(ti.ij, (self.capacity, self.max_neighbours)).place(self.neighbours)
         self.n_neighbours = ti.field(i32, shape=self.capacity)
+        # the square of the distance disc i may move before the lists must be rebuilt (the
+        # rebuild trigger; `_margin` says why it is safe)
+        self.margin2 = ti.field(f64, shape=self.capacity)
         # grid geometry of the last build
         self.lo = ti.Vector.field(2, f64, shape=())
         self.hi = ti.Vector.field(2, f64, shape=())
@@ -191,6 +194,9 @@ class NeighbourGrid:
         ny = self.n_cells[None] // ti.max(nx, 1)
         seen = ti.Vector([-1, -1, -1, -1, -1, -1, -1, -1, -1])
         count = 0
+        skin = self.skin[None]
+        crowded = 0  # 1: i has a partner closer than the skin (in its list or in the partner's)
+        gap = self._outside_gap(xi, ri)  # else: a lower bound of i's gap to every other disc
         for k in ti.static(range(9)):
             cx = cxy[0] + (k % 3) - 1
             cy = cxy[1] + (k // 3) - 1
@@ -214,16 +220,41 @@ class NeighbourGrid:
                     listed = j > i  # or j of an earlier block (parallel lists)
                     if ti.static(self.blocks):
                         listed = j > i or j < first
-                    if listed and near_x and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
+                    if j != i and near_x and ti.abs(self.cell_xy[j][1] - cxy[1]) <= 1:
                         d = self.separation(xi, discs.position(j))
-                        reach = ri + discs.radius[j] + self.skin[None]
-                        if d.dot(d) < reach * reach:
-                            if count < self.max_neighbours:
-                                self.neighbours[i, count] = j
-                                count += 1
-                            else:
-                                self.errors.record(ERR_NEIGHBOUR_OVERFLOW, i, count + 1.0)
+                        rj = discs.radius[j]
+                        reach = ri + rj + skin
+                        d2 = d.dot(d)
+                        if d2 < reach * reach:  # a pair of the lists (i's, or j's)
+                            crowded = 1
+                            if listed:
+                                if count < self.max_neighbours:
+                                    self.neighbours[i, count] = j
+                                    count += 1
+                                else:
+                                    self.errors.record(ERR_NEIGHBOUR_OVERFLOW, i, count + 1.0)
+                        elif not crowded:
+                            gap = ti.min(gap, ti.sqrt(d2) - ri - rj)
         self.n_neighbours[i] = count
+        margin = 0.5 * skin
+        if not crowded and _finite(xi):
+            margin = 0.5 * ti.max(skin, gap - 1e-6 * self.cell_size[None])  # less a rounding allowance
+        self.margin2[i] = margin * margin
+
+    @ti.func
+    def _outside_gap(self, x, r):
+        """A lower bound of the gap between a disc of radius r at x and every disc outside the
+        3 x 3 cells around x's cell: their centres lie beyond the nearest edge of those cells."""
+        cell = self.cell_size[None]
+        rel = (x - self.lo[None]) / cell
+        width_x = cell
+        if ti.static(self.periodic):  # the columns are L / nx wide
+            width_x = self.period[None] / self.nx[None]
+            rel[0] = self.wrapped_x(x[0]) / width_x
+        frac = rel - ti.floor(rel)
+        edge_x = (1.0 + ti.min(frac[0], 1.0 - frac[0])) * width_x
+        edge_y = (1.0 + ti.min(frac[1], 1.0 - frac[1])) * cell
+        return ti.min(edge_x, edge_y) - r - self.r_max[None]
 
     @ti.func
     def _periodic_cell(self, x):

@@ -2,7 +2,8 @@
 is the only place that knows the order of the phases of a time step:
 
     predict (Gear; the walls moved to the same time)  ->  rebuild the neighbour and wall lists
-    if a disc or a wall moved skin/2  ->  contact forces at the predicted state (modes and
+    if a wall moved skin/2 or a disc its margin (skin/2; half its gap to every other disc and
+    wall when that is more: grid.py)  ->  contact forces at the predicted state (modes and
     delta_t updated there)  ->  correct (Gear; glued discs stay), stability index
 
 Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` time steps inside
@@ -329,7 +330,7 @@ class Simulation:
             if ti.static(self.rotation):
                 self.discs.gear_phi[i] = gear_predict(self.discs.gear_phi[i])
             moved = self.discs.position(i) - self.discs.x_build[i]
-            if moved.dot(moved) > half_skin2:
+            if moved.dot(moved) > self.grid.margin2[i]:  # skin/2, or more for a disc far from all others
                 self.grid.rebuild_requested[None] = 1
 
     @ti.func
@@ -377,8 +378,9 @@ class Simulation:
     @ti.func
     def _phase_build(self, n):
         """The neighbour and wall lists, when a rebuild is requested (grid.build clears it)."""
-        self.walls.build(n, self.grid.rebuild_requested[None], self.discs, self.grid.skin[None])
+        requested = self.grid.rebuild_requested[None]
         self.grid.build(n, self.discs)
+        self.walls.build(n, requested, self.discs, self.grid.skin[None], self.grid.margin2)
 
     @ti.func
     def _step(self, n):

@@ -134,8 +134,11 @@ class WallSet:
         return self.velocity[w] + self.omega[w] * ti.Vector([-r[1], r[0]])
 
     @ti.func
-    def build(self, n, requested, discs: ti.template(), skin):
-        """The wall lists of discs 0..n-1 (when a rebuild is requested and there are walls)."""
+    def build(self, n, requested, discs: ti.template(), skin, margin2: ti.template()):
+        """The wall lists of discs 0..n-1 (when a rebuild is requested and there are walls),
+        after the neighbour grid's build: each disc's margin (`margin2`, the square of the
+        distance it may move before the next build) is cut to half its gap to the nearest wall
+        not listed, and never below skin/2 (a wall itself moves up to skin/2 between builds)."""
         nw = self.n[None]
         m = n * requested * ti.cast(nw > 0, ti.i32)
         for w in range(nw * requested):
@@ -144,16 +147,22 @@ class WallSet:
             x = discs.position(i)
             reach = discs.radius[i] + skin
             count = 0
+            gap = 1e300
             for w in range(nw):
                 if self.active[w]:
                     d = x - closest_point(self.a[w], self.b[w], x)
-                    if d.dot(d) < reach * reach:
+                    d2 = d.dot(d)
+                    if d2 < reach * reach:
                         if count < WALL_SLOTS:
                             self.near[i, count] = w
                             count += 1
                         else:
                             self.errors.record(ERR_WALL_OVERFLOW, i, count + 1.0)
+                    else:
+                        gap = ti.min(gap, ti.sqrt(d2) - discs.radius[i])
             self.n_near[i] = count
+            margin = 0.5 * ti.max(skin, gap * (1.0 - 1e-9))  # less a rounding allowance
+            margin2[i] = ti.min(margin2[i], margin * margin)
 
     @ti.func
     def contact(self, w, x, r):
