@@ -423,10 +423,11 @@ class Numerics:
     """Capacities and kernel strategy.
 
     skin: Verlet skin (m) added to the contact distance for the neighbour list; the list is
-    rebuilt when a disc has moved skin/2. max_neighbours / max_contacts: per-disc capacity of
+    rebuilt when a disc has moved skin/2 (a disc far from all others: half its gap to the
+    nearest, engine/grid.py). max_neighbours / max_contacts: per-disc capacity of
     the neighbour list and of the contact-history table (a full one raises, never drops).
     kernel_mode: "serial" runs many steps in one kernel launch (deterministic, best for small
-    systems on the CPU); "parallel" launches two kernels of parallel loops a step; "auto"
+    systems on the CPU); "parallel" launches a kernel of parallel loops a step; "auto"
     picks serial up to `parallel_above` discs on the CPU and parallel otherwise (and always
     parallel on a GPU). On a 2-core CPU the two break even at about 50,000 discs of a dense
     bed (`taichi-pile bench`), hence the default; many-core machines may want it lower.

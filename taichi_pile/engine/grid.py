@@ -25,6 +25,17 @@ live discs as without it. Every pair vector is taken by the minimum image (`sepa
 could be met twice by the scan and a disc could touch two images of one partner: refused
 (`check_period`, when discs are added).
 
+The rebuild trigger: each build gives every disc a margin, the distance it may move before the
+lists must be rebuilt (`margin2`, squared). A disc with a partner closer than the skin gets
+skin/2, as in LAMMPS. A disc farther than the skin from every other disc gets half of G, a
+lower bound of its gap to each of them: the exact gap to the discs in the 3 x 3 cells, and for
+every disc beyond them the distance to the nearest edge of those cells less its own radius and
+R_max. For a pair not listed, G_i, G_j and the skin are each at most its gap, so the two
+margins together (max(skin, G_i) / 2 + max(skin, G_j) / 2) never exceed it: no pair can touch
+before some disc has moved its margin. The walls cut the margin to half the gap to the nearest
+unlisted wall (walls.py). A disc falling through empty space thus moves about a disc diameter
+between builds instead of skin/2: the paper's run rebuilds 3.4 times less often.
+
 Every loop reads its trip count from the `rebuild_requested` flag, so the same funcs run inside the
 serial many-steps kernel and as guarded top-level parallel loops of the per-step kernel.
 """
@@ -80,7 +91,7 @@ class NeighbourGrid:
         ti.root.dense(ti.ij, (self.capacity, self.max_neighbours)).place(self.neighbours)
         self.n_neighbours = ti.field(i32, shape=self.capacity)
         # the square of the distance disc i may move before the lists must be rebuilt (the
-        # rebuild trigger; `_margin` says why it is safe)
+        # rebuild trigger of the module's docstring)
         self.margin2 = ti.field(f64, shape=self.capacity)
         # grid geometry of the last build
         self.lo = ti.Vector.field(2, f64, shape=())
