@@ -18,7 +18,7 @@ R = 0.0125
 ZERO_G = (0.0, 0.0)
 
 
-# The 100 bounces take 5.6 million steps; the parallel mode launches two kernels a step
+# The 100 bounces take 5.6 million steps; the parallel mode launches a kernel a step
 # (~100 us on the CPU), so that case alone would take ten minutes there: it runs serial only.
 SERIAL_ONLY = {"test_energy_is_conserved_over_100_bounces"}
 

@@ -8,8 +8,8 @@ is the only place that knows the order of the phases of a time step:
 
 Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` time steps inside
 one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
-600 discs a few us; half neighbour lists, each pair once); "parallel" launches two kernels a step
-(three with a rebuild) whose phases are parallel loops (large systems, GPUs); its force phase
+600 discs a few us; half neighbour lists, each pair once); "parallel" launches one kernel a step
+(two with a rebuild) whose phases are parallel loops (large systems, GPUs); its force phase
 runs blocks of consecutive discs, a thread a block, with the lists of grid.py: a pair within a
 block evaluated once for both discs, a pair across two blocks by each from its owner's side, so
 that no thread writes another's discs and no float atomics are needed. Both are deterministic.
@@ -315,23 +315,31 @@ class Simulation:
     # ---- the phases --------------------------------------------------------------------------
     @ti.func
     def _phase_predict(self, n):
-        half_skin2 = 0.25 * self.grid.skin[None] ** 2
-        # the walls to the time of the predicted state (a moving one may request a rebuild)
-        self.walls.move(ti.cast(self._clock[None] + 1, ti.f64) * self._dt[None], half_skin2, self.grid.rebuild_requested)
+        self._move_walls()
         for i in range(n):
-            # this step's force sums start here, saving the force phase a pass over the discs
-            self.discs.force[i] = ti.Vector([0.0, 0.0])
-            self.discs.torque[i] = 0.0
-            self.discs.stability_rate[i] = 0.0
-            self.discs.n_static[i] = 0
-            g = gear_predict(self.discs.gear[i])
-            self.discs.gear[i] = g
-            self.grid.wrap(i, self.discs)  # periodic x: back into [0, L)
-            if ti.static(self.rotation):
-                self.discs.gear_phi[i] = gear_predict(self.discs.gear_phi[i])
-            moved = self.discs.position(i) - self.discs.x_build[i]
-            if moved.dot(moved) > self.grid.margin2[i]:  # skin/2, or more for a disc far from all others
-                self.grid.rebuild_requested[None] = 1
+            self._predict_disc(i)
+
+    @ti.func
+    def _move_walls(self):
+        """The walls to the time of the predicted state (a moving one may request a rebuild)."""
+        half_skin2 = 0.25 * self.grid.skin[None] ** 2
+        self.walls.move(ti.cast(self._clock[None] + 1, ti.f64) * self._dt[None], half_skin2, self.grid.rebuild_requested)
+
+    @ti.func
+    def _predict_disc(self, i):
+        # this step's force sums start here, saving the force phase a pass over the discs
+        self.discs.force[i] = ti.Vector([0.0, 0.0])
+        self.discs.torque[i] = 0.0
+        self.discs.stability_rate[i] = 0.0
+        self.discs.n_static[i] = 0
+        g = gear_predict(self.discs.gear[i])
+        self.discs.gear[i] = g
+        self.grid.wrap(i, self.discs)  # periodic x: back into [0, L)
+        if ti.static(self.rotation):
+            self.discs.gear_phi[i] = gear_predict(self.discs.gear_phi[i])
+        moved = self.discs.position(i) - self.discs.x_build[i]
+        if moved.dot(moved) > self.grid.margin2[i]:  # skin/2, or more for a disc far from all others
+            self.grid.rebuild_requested[None] = 1
 
     @ti.func
     def _phase_forces(self, n):
@@ -351,29 +359,47 @@ class Simulation:
     @ti.func
     def _phase_correct(self, n):
         dt = self._dt[None]
-        half_dt2 = 0.5 * dt * dt
         c = ti.Vector([self._coef[0], self._coef[1], self._coef[2], self._coef[3], self._coef[4]])
         g = self._gravity[None]
         for i in range(n):
             if self.discs.frozen[i]:  # glued: stays where it is, at rest
                 continue
-            m = self.discs.mass[i]
-            acc = g + self.discs.force[i] / m
-            self.discs.gear[i] = gear_correct(self.discs.gear[i], half_dt2 * acc, c)
-            self.grid.wrap(i, self.discs)  # the corrector too may carry x past L: states stay in [0, L)
-            if ti.static(self.rotation):
-                alpha = ti.Vector([self.discs.torque[i] / self.discs.inertia[i]])
-                self.discs.gear_phi[i] = gear_correct(self.discs.gear_phi[i], half_dt2 * alpha, c)
-            c_i = dt * self.discs.stability_rate[i]
-            if c_i > self._max_c[None]:
-                old = ti.atomic_max(self._max_c[None], c_i)
-                if c_i > old:
-                    self._max_c_disc[None] = i
-            if c_i > C_REFUSE:  # every disc above the limit stops the run, not only a new maximum
-                self.errors.record(ERR_STABILITY, i, c_i)
-            x = self.discs.position(i)
-            if not (ti.abs(x[0]) < 1e30 and ti.abs(x[1]) < 1e30):  # NaN or runaway: every step
-                self.errors.record(ERR_NON_FINITE, i, x[1])
+            self._correct_disc(i, dt, c, g)
+
+    @ti.func
+    def _phase_correct_predict(self, n, predict_next):
+        """The correction of this step and, if predict_next, the next step's prediction in the
+        same pass over the discs (the parallel kernel: each disc's state is read and written
+        once a step instead of twice, in a bed larger than the caches the larger cost)."""
+        dt = self._dt[None]
+        c = ti.Vector([self._coef[0], self._coef[1], self._coef[2], self._coef[3], self._coef[4]])
+        g = self._gravity[None]
+        for i in range(n):
+            if not self.discs.frozen[i]:
+                self._correct_disc(i, dt, c, g)
+            if predict_next:
+                self._predict_disc(i)
+
+    @ti.func
+    def _correct_disc(self, i, dt, c, g):
+        half_dt2 = 0.5 * dt * dt
+        m = self.discs.mass[i]
+        acc = g + self.discs.force[i] / m
+        self.discs.gear[i] = gear_correct(self.discs.gear[i], half_dt2 * acc, c)
+        self.grid.wrap(i, self.discs)  # the corrector too may carry x past L: states stay in [0, L)
+        if ti.static(self.rotation):
+            alpha = ti.Vector([self.discs.torque[i] / self.discs.inertia[i]])
+            self.discs.gear_phi[i] = gear_correct(self.discs.gear_phi[i], half_dt2 * alpha, c)
+        c_i = dt * self.discs.stability_rate[i]
+        if c_i > self._max_c[None]:
+            old = ti.atomic_max(self._max_c[None], c_i)
+            if c_i > old:
+                self._max_c_disc[None] = i
+        if c_i > C_REFUSE:  # every disc above the limit stops the run, not only a new maximum
+            self.errors.record(ERR_STABILITY, i, c_i)
+        x = self.discs.position(i)
+        if not (ti.abs(x[0]) < 1e30 and ti.abs(x[1]) < 1e30):  # NaN or runaway: every step
+            self.errors.record(ERR_NON_FINITE, i, x[1])
 
     @ti.func
     def _phase_build(self, n):
@@ -403,21 +429,26 @@ class Simulation:
                 break
         return done
 
-    # the parallel mode's step in two kernels, with the rebuild between them only when the
-    # predictor requested one (advance): a parallel loop costs some 20-30 us to start on the
-    # CPU even with nothing to do, and the grid's build is a dozen of them
+    # the parallel mode's step: one kernel (forces, correction, the next prediction), and the
+    # rebuild kernel only when the prediction requested one (advance): a parallel loop costs
+    # some 20-30 us to start on the CPU even with nothing to do, and the grid's build is a
+    # dozen of them. Both return the rebuild request, which saves a read of the flag a step.
     @ti.kernel
-    def _kernel_predict_parallel(self):
+    def _kernel_predict_parallel(self) -> ti.i32:
         self._phase_predict(self.discs.n[None])
+        return self.grid.rebuild_requested[None]
 
     @ti.kernel
-    def _kernel_forces_correct_parallel(self, record: ti.i32):
+    def _kernel_step_parallel(self, record: ti.i32, predict_next: ti.i32) -> ti.i32:
         n = self.discs.n[None]
         self.table.record[None] = record
         self._phase_forces(n)
-        self._phase_correct(n)
+        self._phase_correct_predict(n, predict_next)
         self._clock[None] += 1
         self.table.parity[None] = 1 - self.table.parity[None]
+        if predict_next:
+            self._move_walls()
+        return self.grid.rebuild_requested[None]
 
     @ti.kernel
     def _kernel_rebuild(self):
@@ -450,13 +481,19 @@ class Simulation:
                     break
         else:
             check_every = 256
+            rebuild = None  # the next step's rebuild request, None: not predicted yet
             for k in range(steps):
-                # the forces are recorded at the last step, and before every error check (an
-                # error stops the run there)
-                self._kernel_predict_parallel()
-                if self.grid.rebuild_requested[None]:  # the phases of _step, in its order
+                if rebuild is None:
+                    rebuild = self._kernel_predict_parallel()
+                if rebuild:  # the phases of _step, in its order
                     self._kernel_rebuild()
-                self._kernel_forces_correct_parallel(int(k + 1 == steps or (k + 1) % check_every == 0))
+                # the forces are recorded at the last step and before every error check (an
+                # error stops the run there); after those the state is left corrected, not
+                # predicted, as every caller and checkpoint expects between advances
+                stop = k + 1 == steps or (k + 1) % check_every == 0
+                rebuild = self._kernel_step_parallel(int(stop), int(not stop))
+                if stop:
+                    rebuild = None
                 self._steps += 1
                 if (k + 1) % check_every == 0 and self.errors.code[None] != 0:
                     break
