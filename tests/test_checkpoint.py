@@ -39,6 +39,27 @@ def _assert_same(a: tp.Snapshot, b: tp.Snapshot) -> None:
 CFG = config(rotation=True, dt=4e-6, material={"mu_s": 0.3, "mu_d": 0.2}, deposition={"n_discs": N_DISCS})
 
 
+def test_the_one_launch_field_reader_gives_every_field_as_to_numpy_does(make_sim):
+    """engine/field_pack.py reads all fields (scalars, vectors, n x 1 and 5 x 2 matrices, 0-d
+    ones) in one kernel; its arrays equal each field's own to_numpy(), and written back they
+    give the fields those values."""
+    from taichi_pile.engine.checkpoint import _fields
+
+    sim = make_sim(CFG, capacity=N_DISCS)
+    _block(sim)
+    sim.advance(2000)
+    fields_ = _fields(sim)
+    read = state_arrays(sim)
+    assert set(read) == set(fields_) and len(read) > 80
+    for name, f in fields_.items():
+        assert read[name].dtype == f.to_numpy().dtype and np.array_equal(read[name], f.to_numpy(), equal_nan=True), name
+    changed = {k: (v + 1 if v.dtype.kind == "f" else v) for k, v in read.items()}
+    sim._field_pack.write(changed)
+    for name, f in fields_.items():
+        assert np.array_equal(f.to_numpy(), changed[name], equal_nan=True), name
+    sim._field_pack.write(read)  # as it was
+
+
 def test_a_loaded_simulation_continues_bit_for_bit(make_sim, tmp_path):
     sim = make_sim(CFG, capacity=N_DISCS)
     _block(sim)

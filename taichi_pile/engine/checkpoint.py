@@ -33,6 +33,7 @@ import numpy as np
 from taichi.lang.field import Field
 
 from ..io.atomic import write_atomic
+from .field_pack import FieldPack
 from ..io.snapshot import RunError
 
 FORMAT = "taichi-pile-checkpoint"
@@ -57,9 +58,16 @@ def _fields(sim) -> dict[str, Field]:
             for name, value in vars(part).items() if isinstance(value, Field)}
 
 
+def _pack(sim) -> FieldPack:
+    """The one-launch reader and writer of sim's fields (compiled at its first use, then kept)."""
+    if getattr(sim, "_field_pack", None) is None:
+        sim._field_pack = FieldPack(_fields(sim))
+    return sim._field_pack
+
+
 def state_arrays(sim) -> dict[str, np.ndarray]:
     """Every field of `sim` as a numpy array, keyed "<part>.<attribute>"."""
-    return {name: f.to_numpy() for name, f in _fields(sim).items()}
+    return _pack(sim).read()
 
 
 def save(sim, path: str | Path, extra: dict[str, np.ndarray] | None = None) -> Path:
@@ -131,17 +139,16 @@ def load(cls, path: str | Path):
 def restore(sim, arrays: dict[str, np.ndarray], path: Path) -> None:
     """Copy the saved arrays into the fields of `sim`; the set of fields and their shapes must
     be this engine's."""
-    fields = _fields(sim)
+    pack = _pack(sim)
+    shapes = pack.shapes()
     saved = {k for k in arrays if "." in k and not k.startswith(EXTRA)}
-    if saved != set(fields):
-        missing, unknown = sorted(set(fields) - saved), sorted(saved - set(fields))
+    if saved != set(shapes):
+        missing, unknown = sorted(set(shapes) - saved), sorted(saved - set(shapes))
         raise CheckpointError(f"{path}: written by another version of the engine (missing fields "
                               f"{missing or 'none'}, unknown fields {unknown or 'none'})")
-    for name, f in fields.items():
-        a = arrays[name]
-        if tuple(a.shape) != tuple(f.to_numpy().shape):
-            raise CheckpointError(f"{path}: field {name} has shape {a.shape}, this engine's is "
-                                  f"{f.to_numpy().shape}")
-        f.from_numpy(a)
+    for name, shape in shapes.items():
+        if tuple(arrays[name].shape) != shape:
+            raise CheckpointError(f"{path}: field {name} has shape {arrays[name].shape}, this engine's is {shape}")
+    pack.write(arrays)
     sim.discs.count = int(sim.discs.n[None])  # the host's counts of the restored discs and walls
     sim.walls.count = int(sim.walls.n[None])

@@ -1,0 +1,134 @@
+"""Many Taichi fields read into numpy, or written from it, in one kernel launch.
+
+`Field.to_numpy()` compiles a kernel for every field it meets: the 86 fields of a Simulation
+took 5 s to compile at the first checkpoint of a run (1.5 s to load from the kernel cache
+later), in the middle of the stepping. Here one kernel copies every field into one flat
+buffer per dtype (and one copies them back): 1.5 s to compile, once a Simulation.
+
+The arrays have the shapes `to_numpy()` gives: the field's shape, then (n,) for a vector or an
+n x 1 matrix, (n, m) for a matrix.
+"""
+
+
+import math
+
+import numpy as np
+import taichi as ti
+from taichi.lang.field import Field
+from taichi.lang.matrix import MatrixField
+
+DTYPES = (ti.f64, ti.i32, ti.i8, ti.i64)
+NUMPY = (np.float64, np.int32, np.int8, np.int64)
+
+
+def _element(f: Field) -> tuple[tuple[int, ...], bool]:
+    """The element shape of f as to_numpy() lays it out, and whether it is indexed [e, 0]."""
+    if not isinstance(f, MatrixField):
+        return (), False
+    if f.m == 1:  # a vector, or an n x 1 matrix (to_numpy drops the 1)
+        return (f.n,), f.ndim == 2
+    return (f.n, f.m), False
+
+
+def _strides(shape: tuple[int, ...]) -> tuple[int, ...]:
+    return tuple(math.prod(shape[d + 1:]) for d in range(len(shape)))
+
+
+class FieldPack:
+    """read(): every field as a numpy array, keyed as given; write(arrays): the reverse."""
+
+    def __init__(self, fields: dict[str, Field]):
+        self.sizes = [0] * len(DTYPES)
+        self.specs = []  # (name, field, dtype group, offset, shape, element shape, [e, 0])
+        for name, f in fields.items():
+            if f.dtype not in DTYPES:
+                raise TypeError(f"field {name}: dtype {f.dtype} is not one of {DTYPES}")
+            group = DTYPES.index(f.dtype)
+            element, column = _element(f)
+            self.specs.append((name, f, group, self.sizes[group], tuple(f.shape), element, column))
+            self.sizes[group] += math.prod(f.shape) * math.prod(element)
+        self._read, self._write = _kernels(self.specs)
+
+    def shapes(self) -> "dict[str, tuple[int, ...]]":
+        """Each field's array shape, as read() returns it."""
+        return {name: shape + el for name, _f, _g, _off, shape, el, _c in self.specs}
+
+    def read(self) -> "dict[str, np.ndarray]":
+        buffers = [np.zeros(max(size, 1), dtype=t) for size, t in zip(self.sizes, NUMPY)]
+        self._read(*buffers)
+        return {name: buffers[g][off:off + math.prod(shape) * math.prod(el)].reshape(shape + el)
+                for name, _f, g, off, shape, el, _c in self.specs}
+
+    def write(self, arrays: dict[str, np.ndarray]) -> None:
+        buffers = [np.zeros(max(size, 1), dtype=t) for size, t in zip(self.sizes, NUMPY)]
+        for name, _f, g, off, shape, el, _c in self.specs:
+            buffers[g][off:off + math.prod(shape) * math.prod(el)] = np.asarray(arrays[name]).ravel()
+        self._write(*buffers)
+
+
+def _kernels(specs):
+    """The read and the write kernel of `specs` (each field's loop unrolled at compile time)."""
+
+    @ti.func
+    def linear(I, strides: ti.template()):
+        k = 0
+        for d in ti.static(range(len(strides))):
+            k += I[d] * strides[d]
+        return k
+
+    @ti.kernel
+    def read(b0: ti.types.ndarray(), b1: ti.types.ndarray(), b2: ti.types.ndarray(), b3: ti.types.ndarray()):
+        buffers = ti.static((b0, b1, b2, b3))
+        for s in ti.static(range(len(specs))):
+            _name, f, g, off, shape, el, column = ti.static(specs[s])
+            size = ti.static(math.prod(el))
+            if ti.static(len(shape) == 0):
+                for e in ti.static(range(size)):
+                    buffers[g][off + e] = _get(f[None], el, column, e)
+            else:
+                for I in ti.grouped(f):
+                    base = off + linear(I, ti.static(_strides(shape))) * size
+                    for e in ti.static(range(size)):
+                        buffers[g][base + e] = _get(f[I], el, column, e)
+
+    @ti.kernel
+    def write(b0: ti.types.ndarray(), b1: ti.types.ndarray(), b2: ti.types.ndarray(), b3: ti.types.ndarray()):
+        buffers = ti.static((b0, b1, b2, b3))
+        for s in ti.static(range(len(specs))):
+            _name, f, g, off, shape, el, column = ti.static(specs[s])
+            size = ti.static(math.prod(el))
+            if ti.static(len(shape) == 0):
+                for e in ti.static(range(size)):
+                    _set(f, None, el, column, e, buffers[g][off + e])
+            else:
+                for I in ti.grouped(f):
+                    base = off + linear(I, ti.static(_strides(shape))) * size
+                    for e in ti.static(range(size)):
+                        _set(f, I, el, column, e, buffers[g][base + e])
+
+    return read, write
+
+
+@ti.func
+def _get(value, el: ti.template(), column: ti.template(), e: ti.template()):
+    """Element e (row-major) of a field's value: a scalar, a vector or a matrix."""
+    if ti.static(len(el) == 0):
+        return value
+    elif ti.static(len(el) == 1 and not column):
+        return value[e]
+    elif ti.static(len(el) == 1):
+        return value[e, 0]
+    else:
+        return value[e // el[1], e % el[1]]
+
+
+@ti.func
+def _set(f: ti.template(), I: ti.template(), el: ti.template(), column: ti.template(), e: ti.template(), v):
+    if ti.static(len(el) == 0):
+        f[I] = v
+    elif ti.static(len(el) == 1 and not column):
+        f[I][e] = v
+    elif ti.static(len(el) == 1):
+        f[I][e, 0] = v
+    else:
+        f[I][e // el[1], e % el[1]] = v
