@@ -47,13 +47,13 @@ class FieldPack:
             element, column = _element(f)
             self.specs.append((name, f, group, self.sizes[group], tuple(f.shape), element, column))
             self.sizes[group] += math.prod(f.shape) * math.prod(element)
-        self._read, self._write = _kernels(self.specs)
+        self._read, self._write = _copy_kernel(self.specs, True), _copy_kernel(self.specs, False)
 
-    def shapes(self) -> "dict[str, tuple[int, ...]]":
+    def shapes(self) -> dict[str, tuple[int, ...]]:
         """Each field's array shape, as read() returns it."""
         return {name: shape + el for name, _f, _g, _off, shape, el, _c in self.specs}
 
-    def read(self) -> "dict[str, np.ndarray]":
+    def read(self) -> dict[str, np.ndarray]:
         buffers = [np.zeros(max(size, 1), dtype=t) for size, t in zip(self.sizes, NUMPY)]
         self._read(*buffers)
         return {name: buffers[g][off:off + math.prod(shape) * math.prod(el)].reshape(shape + el)
@@ -66,69 +66,55 @@ class FieldPack:
         self._write(*buffers)
 
 
-def _kernels(specs):
-    """The read and the write kernel of `specs` (each field's loop unrolled at compile time)."""
-
-    @ti.func
-    def linear(I, strides: ti.template()):
-        k = 0
-        for d in ti.static(range(len(strides))):
-            k += I[d] * strides[d]
-        return k
+def _copy_kernel(specs, reading: bool):
+    """One kernel copying every field of `specs` into the buffers (reading) or back (each
+    field's loop unrolled at compile time)."""
 
     @ti.kernel
-    def read(b0: ti.types.ndarray(), b1: ti.types.ndarray(), b2: ti.types.ndarray(), b3: ti.types.ndarray()):
+    def copy(b0: ti.types.ndarray(), b1: ti.types.ndarray(), b2: ti.types.ndarray(), b3: ti.types.ndarray()):
         buffers = ti.static((b0, b1, b2, b3))
         for s in ti.static(range(len(specs))):
             _name, f, g, off, shape, el, column = ti.static(specs[s])
             size = ti.static(math.prod(el))
             if ti.static(len(shape) == 0):
                 for e in ti.static(range(size)):
-                    buffers[g][off + e] = _get(f[None], el, column, e)
+                    _copy(f, None, el, column, e, buffers[g], off + e, reading)
             else:
                 for I in ti.grouped(f):
-                    base = off + linear(I, ti.static(_strides(shape))) * size
+                    base = off + _linear(I, ti.static(_strides(shape))) * size
                     for e in ti.static(range(size)):
-                        buffers[g][base + e] = _get(f[I], el, column, e)
+                        _copy(f, I, el, column, e, buffers[g], base + e, reading)
 
-    @ti.kernel
-    def write(b0: ti.types.ndarray(), b1: ti.types.ndarray(), b2: ti.types.ndarray(), b3: ti.types.ndarray()):
-        buffers = ti.static((b0, b1, b2, b3))
-        for s in ti.static(range(len(specs))):
-            _name, f, g, off, shape, el, column = ti.static(specs[s])
-            size = ti.static(math.prod(el))
-            if ti.static(len(shape) == 0):
-                for e in ti.static(range(size)):
-                    _set(f, None, el, column, e, buffers[g][off + e])
-            else:
-                for I in ti.grouped(f):
-                    base = off + linear(I, ti.static(_strides(shape))) * size
-                    for e in ti.static(range(size)):
-                        _set(f, I, el, column, e, buffers[g][base + e])
-
-    return read, write
+    return copy
 
 
 @ti.func
-def _get(value, el: ti.template(), column: ti.template(), e: ti.template()):
-    """Element e (row-major) of a field's value: a scalar, a vector or a matrix."""
-    if ti.static(len(el) == 0):
-        return value
-    elif ti.static(len(el) == 1 and not column):
-        return value[e]
-    elif ti.static(len(el) == 1):
-        return value[e, 0]
-    else:
-        return value[e // el[1], e % el[1]]
+def _linear(I, strides: ti.template()):
+    k = 0
+    for d in ti.static(range(len(strides))):
+        k += I[d] * strides[d]
+    return k
 
 
 @ti.func
-def _set(f: ti.template(), I: ti.template(), el: ti.template(), column: ti.template(), e: ti.template(), v):
-    if ti.static(len(el) == 0):
-        f[I] = v
-    elif ti.static(len(el) == 1 and not column):
-        f[I][e] = v
-    elif ti.static(len(el) == 1):
-        f[I][e, 0] = v
+def _copy(f: ti.template(), I: ti.template(), el: ti.template(), column: ti.template(), e: ti.template(),
+          buffer: ti.template(), k, reading: ti.template()):
+    """Element e (row-major) of f[I], a scalar, a vector or a matrix, to buffer[k] or back."""
+    if ti.static(reading):
+        if ti.static(len(el) == 0):
+            buffer[k] = f[I]
+        elif ti.static(len(el) == 1 and not column):
+            buffer[k] = f[I][e]
+        elif ti.static(len(el) == 1):
+            buffer[k] = f[I][e, 0]
+        else:
+            buffer[k] = f[I][e // el[1], e % el[1]]
     else:
-        f[I][e // el[1], e % el[1]] = v
+        if ti.static(len(el) == 0):
+            f[I] = buffer[k]
+        elif ti.static(len(el) == 1 and not column):
+            f[I][e] = buffer[k]
+        elif ti.static(len(el) == 1):
+            f[I][e, 0] = buffer[k]
+        else:
+            f[I][e // el[1], e % el[1]] = buffer[k]
