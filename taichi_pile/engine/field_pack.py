@@ -70,22 +70,32 @@ def _copy_kernel(specs, reading: bool):
     """One kernel copying every field of `specs` into the buffers (reading) or back (each
     field's loop unrolled at compile time)."""
 
+    # unrolled in chunks of 32: Taichi warns of the compile time of a longer static loop, which
+    # here is the point (one loop a field, the price of one kernel for all)
+    chunks = [specs[k:k + 32] for k in range(0, len(specs), 32)]
+
     @ti.kernel
     def copy(b0: ti.types.ndarray(), b1: ti.types.ndarray(), b2: ti.types.ndarray(), b3: ti.types.ndarray()):
         buffers = ti.static((b0, b1, b2, b3))
-        for s in ti.static(range(len(specs))):
-            _name, f, g, off, shape, el, column = ti.static(specs[s])
-            size = ti.static(math.prod(el))
-            if ti.static(len(shape) == 0):
-                for e in ti.static(range(size)):
-                    _copy(f, None, el, column, e, buffers[g], off + e, reading)
-            else:
-                for I in ti.grouped(f):
-                    base = off + _linear(I, ti.static(_strides(shape))) * size
-                    for e in ti.static(range(size)):
-                        _copy(f, I, el, column, e, buffers[g], base + e, reading)
+        for c in ti.static(range(len(chunks))):
+            for s in ti.static(range(len(chunks[c]))):
+                _copy_field(chunks[c][s], buffers, reading)
 
     return copy
+
+
+@ti.func
+def _copy_field(spec: ti.template(), buffers: ti.template(), reading: ti.template()):
+    _name, f, g, off, shape, el, column = ti.static(spec)
+    size = ti.static(math.prod(el))
+    if ti.static(len(shape) == 0):
+        for e in ti.static(range(size)):
+            _copy(f, None, el, column, e, buffers[g], off + e, reading)
+    else:
+        for I in ti.grouped(f):
+            base = off + _linear(I, ti.static(_strides(shape))) * size
+            for e in ti.static(range(size)):
+                _copy(f, I, el, column, e, buffers[g], base + e, reading)
 
 
 @ti.func
