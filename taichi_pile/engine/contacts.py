@@ -8,8 +8,8 @@ reads its records from buffer `parity` and writes the contacts that are still cl
 buffer 1 - parity; a contact that opened is simply not written again, which deletes it.
 A disc that would need more slots sets the overflow error (never a silent drop).
 
-What the history needs (partner, mode, delta_t, the previous v_t, and with rotation the rolling
-spring) is written at every evaluation; what only a snapshot reads (F_n, F_t, the overlap) only
+What the history needs (partner, mode, delta_t, the previous v_t, and for a material with the
+elastic-plastic rolling law the rolling spring) is written at every evaluation; what only a snapshot reads (F_n, F_t, the overlap) only
 when `record` is set, which the stepping kernels do for the last step of every advance: that
 is a third of the table's traffic, the engine's bottleneck in a large dense bed.
 """
@@ -55,12 +55,15 @@ class ContactTable:
         return slot
 
     @ti.func
-    def write(self, buf, i, q, j, mode, delta_t, vt, rolling, fn, ft, overlap):
+    def write(self, buf, i, q, j, mode, delta_t, vt, has_spring, rolling, fn, ft, overlap):
+        """has_spring: the contact's material has the elastic-plastic rolling spring, whose
+        torque `rolling` is kept; no other contact reads or writes that column."""
         self.partner[buf, i, q] = j
         self.mode[buf, i, q] = ti.cast(mode, ti.i8)
         self.history[buf, i, q] = ti.Vector([delta_t, vt])
         if ti.static(self.rotation):
-            self.rolling[buf, i, q] = rolling
+            if has_spring:
+                self.rolling[buf, i, q] = rolling
         if self.record[None]:
             self.normal_force[buf, i, q] = fn
             self.tangential_force[buf, i, q] = ft

@@ -240,11 +240,16 @@ class ContactForces:
         delta_old = 0.0
         vt_prev = 0.0
         spring_old = 0.0
+        # only an elastic-plastic contact has a rolling spring: the others leave its column
+        # alone, a cache line less to read and to write per contact in a large bed
+        has_spring = False
+        if ti.static(self.rotation):
+            has_spring = self.materials.rolling[p] == ROLL_ELASTIC_PLASTIC
         if not is_new:
             mode_old = ti.cast(table.mode[old, i, q], ti.i32)
             history = table.history[old, i, q]
             delta_old, vt_prev = history[0], history[1]
-            if ti.static(self.rotation):
+            if has_spring:
                 spring_old = table.rolling[old, i, q]
         f, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n = self.pair(
             p, n, delta_n, v_rel, m_i, m_j, spin, is_new, mode_old, delta_old, vt_prev, dt)
@@ -253,7 +258,7 @@ class ContactForces:
             torque_r, spring, slope_r = self.materials.rolling_torque(
                 p, roll[0], roll[1], roll[2], ti.max(f_n, 0.0), spring_old, is_new, dt)
         if owns and slot < table.max_contacts:
-            table.write(new, i, slot, j, mode, delta_t, v_t, spring, f_n, f_t, delta_n)
+            table.write(new, i, slot, j, mode, delta_t, v_t, has_spring, spring, f_n, f_t, delta_n)
         return f, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n, torque_r, slope_r
 
     @ti.func
@@ -345,8 +350,9 @@ class ContactForces:
                 roll = ti.Vector([0.0, 0.0, 0.0])
                 if ti.static(self.rotation):
                     w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
-                    roll = ti.Vector([w_a - w_b, _effective_radius(r_a, r_b), _reduced_mass(
-                        _rolling_inertia(discs.inertia[a], m_a, r_a), _rolling_inertia(discs.inertia[b], m_b, r_b))])
+                    if self.materials.rolling[DISC] != ROLL_NONE:  # else unused: spare the divisions
+                        roll = ti.Vector([w_a - w_b, _effective_radius(r_a, r_b), _reduced_mass(
+                            _rolling_inertia(discs.inertia[a], m_a, r_a), _rolling_inertia(discs.inertia[b], m_b, r_b))])
                 owns = a == i
                 f, f_t, static, gamma_t, gamma_n, torque_r, slope_r = self._contact(
                     DISC, a, b, n, reach - dist, discs.velocity(a, dt) - discs.velocity(b, dt), m_a, m_b,
