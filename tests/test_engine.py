@@ -146,6 +146,25 @@ def test_neighbour_search_with_hashed_cells_matches_brute_force(make_sim):
     assert got == brute_force_pairs(s.position, s.radius, sim.cfg.numerics.skin)
 
 
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+def test_cells_hashed_into_one_bucket_list_each_pair_once(make_sim, mode):
+    """A box exactly as many cells wide as there are buckets: in a hashed grid the three rows
+    of a column then fall into one bucket, which the 3 x 3 scan must visit once, else every
+    pair would be listed three times."""
+    sim = make_sim(config(gravity=(0.0, 0.0), numerics=dict(kernel_mode=mode)), capacity=512)
+    r, skin = 0.01, sim.cfg.numerics.skin
+    cell = 2 * r + skin
+    for k in range(10):  # a column of touching discs across ten cell rows
+        sim.add_disc((0.0, 0.2 + 2 * r * k), r)
+    sim.add_disc((4095.5 * cell, 0.2), r)  # x spans 4096 cells: nx = the 4096 buckets
+    sim.rebuild_neighbours()
+    assert sim.grid.hashed[None] == 1 and sim.grid.nx[None] == sim.grid.n_cells[None] == 4096
+    s = sim.snapshot()
+    got = sorted(map(tuple, sim.neighbour_pairs().tolist()))
+    assert got == sorted(brute_force_pairs(s.position, s.radius, skin))  # each pair once
+    assert len(got) == 9
+
+
 def three_disc_stack(sim, r=0.02, gap=0.002):
     """Two discs on the floor, one resting on both."""
     sim.add_disc((-(r + gap / 2), r - M * G / K), r)

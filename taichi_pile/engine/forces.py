@@ -265,7 +265,8 @@ class ContactForces:
     def evaluate(self, i, discs: ti.template(), grid: ti.template(), walls: ti.template(), table: ti.template(),
                  errors: ti.template(), dt):
         """Forces of disc i's contacts at the predicted state (the floor, the walls, the
-        discs, in that order); writes i's new records."""
+        discs, in that order); writes i's new records. walls: the WallSet, or NO_WALLS
+        (walls.py) in a world without any."""
         old = table.parity[None]
         new = 1 - old
         x_i = discs.position(i)
@@ -302,7 +303,7 @@ class ContactForces:
             deepest = delta_f
             deepest_ratio = delta_f / r_i
         # the walls near i (engine/walls.py), each like the floor; wall w's key is -2 - w
-        if walls.n[None] > 0:
+        if ti.static(walls.compiled_in):
             for k in range(walls.n_near[i]):
                 w = walls.near[i, k]
                 delta_w, n_w, p_w = walls.contact(w, x_i, r_i)

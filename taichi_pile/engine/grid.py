@@ -203,24 +203,21 @@ class NeighbourGrid:
         hashed = self.hashed[None]
         nx = self.nx[None]
         ny = self.n_cells[None] // ti.max(nx, 1)
-        seen = ti.Vector([-1, -1, -1, -1, -1, -1, -1, -1, -1])
+        # two of the 3 x 3 cells share a bucket only in a hashed grid (or a periodic x of fewer
+        # than 3 columns, which check_period refuses): there a bucket met before is skipped
+        may_repeat = hashed == 1
+        if ti.static(self.periodic):
+            may_repeat = may_repeat or nx < 3
         count = 0
         skin = self.skin[None]
         crowded = 0  # 1: i has a partner closer than the skin (in its list or in the partner's)
         gap = self._outside_gap(xi, ri)  # else: a lower bound of i's gap to every other disc
-        for k in ti.static(range(9)):
-            cx = cxy[0] + (k % 3) - 1
-            cy = cxy[1] + (k // 3) - 1
-            if ti.static(self.periodic):  # with nx < 3 two of the three columns are one: `seen` skips it
-                cx = (cx + nx) % nx
-            inside = hashed == 1 or (cx >= 0 and cy >= 0 and cx < nx and cy < ny)
-            b = -1
-            if inside:
-                b = self._bucket_of(cx, cy)
-                for q in ti.static(range(k)):
-                    if seen[q] == b:
+        for k in range(9):  # not unrolled: nine copies of the scan took seconds to compile
+            b = self._scan_bucket(cxy, k, nx, ny, hashed)
+            if may_repeat and b >= 0:
+                for q in range(k):
+                    if self._scan_bucket(cxy, q, nx, ny, hashed) == b:
                         b = -1
-            seen[k] = b
             if b >= 0:
                 for s in range(self.cell_start[b], self.cell_start[b + 1]):
                     j = self.sorted_ids[s]
@@ -251,6 +248,18 @@ class NeighbourGrid:
         if not crowded and _finite(xi):
             margin = 0.5 * ti.max(skin, gap - 1e-6 * self.cell_size[None])  # less a rounding allowance
         self.margin2[i] = margin * margin
+
+    @ti.func
+    def _scan_bucket(self, cxy, k, nx, ny, hashed):
+        """The bucket of the k-th (0..8) of the 3 x 3 cells around cell cxy, -1 outside the grid."""
+        cx = cxy[0] + (k % 3) - 1
+        cy = cxy[1] + (k // 3) - 1
+        if ti.static(self.periodic):  # columns wrap; with nx < 3 two of the three are one
+            cx = (cx + nx) % nx
+        b = -1
+        if hashed == 1 or (cx >= 0 and cy >= 0 and cx < nx and cy < ny):
+            b = self._bucket_of(cx, cy)
+        return b
 
     @ti.func
     def _outside_gap(self, x, r):

@@ -101,7 +101,7 @@ class DiscPlacement:
         self._kernel_store(start, a["positions"], a["velocities"], a["radii"], a["masses"],
                            a["angles"], a["omegas"], a["frozen"])
         self.discs.count = start + len(a["radii"])  # with d.n, set by _kernel_store
-        self._kernel_initial_forces(start, a["velocities"], a["omegas"])
+        self._kernel_initial_forces(start, a["velocities"], a["omegas"], self.params.kernel_walls())
         ratio = float(self.deepest[None])
         if ratio > DEEP_OVERLAP:
             warnings.warn(
@@ -135,14 +135,14 @@ class DiscPlacement:
         d.n[None] = start + count
 
     @ti.kernel
-    def _kernel_initial_forces(self, start: ti.i32, vel: ti.types.ndarray(), omega: ti.types.ndarray()):
+    def _kernel_initial_forces(self, start: ti.i32, vel: ti.types.ndarray(), omega: ti.types.ndarray(),
+                               walls: ti.template()):
         dt = self.params._dt[None]
         d = self.discs
         n = d.n[None]
         self.grid.rebuild_requested[None] = 1
-        self.params._phase_build(n)
+        self.params._phase_build(n, walls)
         self.deepest[None] = 0.0
-        walls = self.walls
         for i in range(start, n):  # the floor first, then the walls, as in a force evaluation
             k = i - start
             r, m = d.radius[i], d.contact_mass[i]
@@ -155,7 +155,7 @@ class DiscPlacement:
                 f += fc
                 tau += -r * ft
                 self._note_overlap(i, (r - x[1]) / r)
-            if walls.n[None] > 0:
+            if ti.static(walls.compiled_in):
                 for q in range(walls.n_near[i]):
                     w = walls.near[i, q]
                     delta_w, n_w, p_w = walls.contact(w, x, r)

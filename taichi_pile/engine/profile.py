@@ -28,8 +28,9 @@ class PhaseProfiler:
         sim.table.record[None] = int(steps == 0)
         # the untimed step runs every phase, so that all compile here (a build with no
         # request runs loops of no trips)
+        walls = sim.kernel_walls()
         for phase in phases.values():
-            self._kernel_phase(phase)
+            self._kernel_phase(phase, walls)
         self._kernel_flip()
         sim._steps += 1
         seconds = dict.fromkeys(PHASES, 0.0)
@@ -40,7 +41,7 @@ class PhaseProfiler:
             for name, phase in phases.items():
                 t0 = time.perf_counter()
                 if self._runs(name):
-                    self._kernel_phase(phase)
+                    self._kernel_phase(phase, walls)
                 if name == "correct":
                     self._kernel_flip()
                 ti.sync()
@@ -56,14 +57,21 @@ class PhaseProfiler:
         return name != "rebuild" or self.serial or bool(self.sim.grid.rebuild_requested[None])
 
     @ti.kernel
-    def _kernel_phase(self, phase: ti.template()):
+    def _kernel_phase(self, phase: ti.template(), walls: ti.template()):
         n = self.sim.discs.n[None]
         if ti.static(self.serial):  # as inside the many-steps kernel: every loop serial
             ti.loop_config(serialize=True)
             for _ in range(1):
-                phase(n)
+                self._run_phase(phase, n, walls)
         else:
+            self._run_phase(phase, n, walls)
+
+    @ti.func
+    def _run_phase(self, phase: ti.template(), n, walls: ti.template()):
+        if ti.static(phase.__name__ == "_phase_correct"):  # the one phase that never meets a wall
             phase(n)
+        else:
+            phase(n, walls)
 
     @ti.kernel
     def _kernel_flip(self):

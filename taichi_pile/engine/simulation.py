@@ -40,7 +40,7 @@ from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predi
 from .placement import DiscPlacement, disc_arrays
 from .readback import Readback
 from .state import DiscState
-from .walls import WallSet, check_segment
+from .walls import NO_WALLS, WallSet, check_segment
 
 __all__ = ["Simulation", "SimulationError", "StabilityError", "CapacityError"]
 
@@ -313,17 +313,22 @@ class Simulation:
             self.table.count[p, i] = q + 1
 
     # ---- the phases --------------------------------------------------------------------------
+    def kernel_walls(self):
+        """What the stepping kernels take as the walls: the WallSet once the world has a wall,
+        NO_WALLS before (the walls' code is then not compiled in)."""
+        return self.walls if self.walls.count else NO_WALLS
+
     @ti.func
-    def _phase_predict(self, n):
-        self._move_walls()
+    def _phase_predict(self, n, walls: ti.template()):
+        self._move_walls(walls)
         for i in range(n):
             self._predict_disc(i)
 
     @ti.func
-    def _move_walls(self):
+    def _move_walls(self, walls: ti.template()):
         """The walls to the time of the predicted state (a moving one may request a rebuild)."""
         half_skin2 = 0.25 * self.grid.skin[None] ** 2
-        self.walls.move(ti.cast(self._clock[None] + 1, ti.f64) * self._dt[None], half_skin2, self.grid.rebuild_requested)
+        walls.move(ti.cast(self._clock[None] + 1, ti.f64) * self._dt[None], half_skin2, self.grid.rebuild_requested)
 
     @ti.func
     def _predict_disc(self, i):
@@ -342,7 +347,7 @@ class Simulation:
             self.grid.rebuild_requested[None] = 1
 
     @ti.func
-    def _phase_forces(self, n):
+    def _phase_forces(self, n, walls: ti.template()):
         dt = self._dt[None]  # the force sums were cleared by the predictor
         if ti.static(self.grid.blocks):  # a block of discs, in index order, by one thread
             size = self.grid.block_size(n)
@@ -351,10 +356,10 @@ class Simulation:
                 if k % spread == 0:
                     b = k // spread
                     for i in range(b * size, ti.min(b * size + size, n)):
-                        self.forces.evaluate(i, self.discs, self.grid, self.walls, self.table, self.errors, dt)
+                        self.forces.evaluate(i, self.discs, self.grid, walls, self.table, self.errors, dt)
         else:
             for i in range(n):
-                self.forces.evaluate(i, self.discs, self.grid, self.walls, self.table, self.errors, dt)
+                self.forces.evaluate(i, self.discs, self.grid, walls, self.table, self.errors, dt)
 
     @ti.func
     def _phase_correct(self, n):
@@ -402,27 +407,27 @@ class Simulation:
             self.errors.record(ERR_NON_FINITE, i, x[1])
 
     @ti.func
-    def _phase_build(self, n):
+    def _phase_build(self, n, walls: ti.template()):
         """The neighbour and wall lists, when a rebuild is requested (grid.build clears it)."""
         requested = self.grid.rebuild_requested[None]
         self.grid.build(n, self.discs)
-        self.walls.build(n, requested, self.discs, self.grid.skin[None], self.grid.margin2)
+        walls.build(n, requested, self.discs, self.grid.skin[None], self.grid.margin2)
 
     @ti.func
-    def _step(self, n):
-        self._phase_predict(n)
-        self._phase_build(n)
-        self._phase_forces(n)
+    def _step(self, n, walls: ti.template()):
+        self._phase_predict(n, walls)
+        self._phase_build(n, walls)
+        self._phase_forces(n, walls)
         self._phase_correct(n)
         self._clock[None] += 1
 
     @ti.kernel
-    def _kernel_steps_serial(self, steps: ti.i32) -> ti.i32:
+    def _kernel_steps_serial(self, steps: ti.i32, walls: ti.template()) -> ti.i32:
         n = self.discs.n[None]
         done = 0
         while done < steps:
             self.table.record[None] = ti.cast(done + 1 == steps, ti.i32)  # the last step's forces, for snapshots
-            self._step(n)
+            self._step(n, walls)
             self.table.parity[None] = 1 - self.table.parity[None]
             done += 1
             if self.errors.code[None] != 0:
@@ -434,26 +439,26 @@ class Simulation:
     # some 20-30 us to start on the CPU even with nothing to do, and the grid's build is a
     # dozen of them. Both return the rebuild request, which saves a read of the flag a step.
     @ti.kernel
-    def _kernel_predict_parallel(self) -> ti.i32:
-        self._phase_predict(self.discs.n[None])
+    def _kernel_predict_parallel(self, walls: ti.template()) -> ti.i32:
+        self._phase_predict(self.discs.n[None], walls)
         return self.grid.rebuild_requested[None]
 
     @ti.kernel
-    def _kernel_step_parallel(self, record: ti.i32, predict_next: ti.i32) -> ti.i32:
+    def _kernel_step_parallel(self, record: ti.i32, predict_next: ti.i32, walls: ti.template()) -> ti.i32:
         n = self.discs.n[None]
         self.table.record[None] = record
-        self._phase_forces(n)
+        self._phase_forces(n, walls)
         self._phase_correct_predict(n, predict_next)
         self._clock[None] += 1
         self.table.parity[None] = 1 - self.table.parity[None]
         if predict_next:
-            self._move_walls()
+            self._move_walls(walls)
         return self.grid.rebuild_requested[None]
 
     @ti.kernel
-    def _kernel_rebuild(self):
+    def _kernel_rebuild(self, walls: ti.template()):
         self.grid.rebuild_requested[None] = 1
-        self._phase_build(self.discs.n[None])
+        self._phase_build(self.discs.n[None], walls)
 
     # ---- stepping ----------------------------------------------------------------------------
     def advance(self, steps: int) -> None:
@@ -469,11 +474,12 @@ class Simulation:
         if steps == 0 or self.n_discs == 0:
             self._steps += steps
             return
+        walls = self.kernel_walls()
         if self.kernel_mode == "serial":
             done = 0
             while done < steps:  # chunks keep the i32 step count and each launch bounded
                 chunk = min(steps - done, 1 << 20)
-                k = int(self._kernel_steps_serial(chunk))
+                k = int(self._kernel_steps_serial(chunk, walls))
                 done += k
                 self._steps += k
                 if k < chunk:  # stopped by an error in its last step, whose forces were not recorded
@@ -484,14 +490,14 @@ class Simulation:
             rebuild = None  # the next step's rebuild request, None: not predicted yet
             for k in range(steps):
                 if rebuild is None:
-                    rebuild = self._kernel_predict_parallel()
+                    rebuild = self._kernel_predict_parallel(walls)
                 if rebuild:  # the phases of _step, in its order
-                    self._kernel_rebuild()
+                    self._kernel_rebuild(walls)
                 # the forces are recorded at the last step and before every error check (an
                 # error stops the run there); after those the state is left corrected, not
                 # predicted, as every caller and checkpoint expects between advances
                 stop = k + 1 == steps or (k + 1) % check_every == 0
-                rebuild = self._kernel_step_parallel(int(stop), int(not stop))
+                rebuild = self._kernel_step_parallel(int(stop), int(not stop), walls)
                 if stop:
                     rebuild = None
                 self._steps += 1
@@ -521,7 +527,7 @@ class Simulation:
     def rebuild_neighbours(self) -> None:
         """Rebuild the neighbour lists now from the current positions (diagnostics, tests)."""
         if self.n_discs:
-            self._kernel_rebuild()
+            self._kernel_rebuild(self.kernel_walls())
             self._check()
 
     def neighbour_pairs(self) -> np.ndarray:

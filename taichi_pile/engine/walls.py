@@ -45,6 +45,8 @@ def closest_point(a, b, x):
 
 @ti.data_oriented
 class WallSet:
+    compiled_in = True  # the stepping kernels handed this set compile the walls' code in
+
     def __init__(self, disc_capacity: int, errors):
         f64, i32 = ti.f64, ti.i32
         v2 = lambda: ti.Vector.field(2, f64, shape=MAX_WALLS)  # noqa: E731
@@ -182,6 +184,26 @@ class WallSet:
                 n = ti.Vector([-ab[1], ab[0]]) / ab.norm()
             overlap = r - dist
         return overlap, n, p
+
+
+@ti.data_oriented
+class NoWalls:
+    """What the stepping kernels get in place of a world's WallSet while it has no wall: the
+    walls' code is then not compiled at all (a few seconds of every first run without walls).
+    Adding a wall switches them to the WallSet, compiled then, once."""
+
+    compiled_in = False
+
+    @ti.func
+    def move(self, t, half_skin2, rebuild_requested: ti.template()):
+        pass
+
+    @ti.func
+    def build(self, n, requested, discs: ti.template(), skin, margin2: ti.template()):
+        pass
+
+
+NO_WALLS = NoWalls()
 
 
 def check_segment(a, b, key: str = "wall") -> tuple[tuple[float, float], tuple[float, float]]:
