@@ -165,6 +165,41 @@ def test_cells_hashed_into_one_bucket_list_each_pair_once(make_sim, mode):
     assert len(got) == 9
 
 
+def test_damping_kept_in_the_records_is_the_pairs_and_changes_no_trajectory(make_sim):
+    """A small world keeps each contact's (gamma_n, gamma_t) in its record (contacts.py): they
+    are the pair's values of MODEL.md sections 3-4, and a world too large to keep them
+    computes them every step to the same trajectory."""
+    from taichi_pile import laws
+    from taichi_pile.engine.contacts import KEEP_DAMPING_UP_TO
+
+    runs = []
+    for capacity in (512, KEEP_DAMPING_UP_TO + 1):
+        sim = make_sim(config(), capacity=capacity)
+        random_discs(sim, 60, np.random.default_rng(5), box=0.25)
+        sim.advance(round(1.0 / sim.dt))  # 1 s: a heap on the floor, with floor and disc contacts
+        runs.append(sim.snapshot().position)
+        if sim.table.keeps_damping:
+            p = sim.table.parity[None]
+            count = sim.table.count.to_numpy()[p, :sim.n_discs]
+            partner = sim.table.partner.to_numpy()[p]
+            history = sim.table.history.to_numpy()[p]
+            mass = sim.discs.mass.to_numpy()
+            assert sim.cfg.material.gamma_t == sim.cfg.floor_material.gamma_t == "paper"
+            checked = 0
+            for i in range(sim.n_discs):
+                for q in range(count[i]):
+                    j = partner[i, q]
+                    mat, m_eff, m_small = sim.cfg.floor_material, mass[i], mass[i]
+                    if j >= 0:
+                        mat, m_eff, m_small = sim.cfg.material, laws.reduced_mass(mass[i], mass[j]), min(mass[i], mass[j])
+                    want = (laws.normal_damping(mat.zeta, m_eff, mat.k_n), laws.paper_tangential_damping(m_small, mat.k_t))
+                    assert history[i, q, 2:] == pytest.approx(want, rel=1e-14), (i, j)
+                    checked += 1
+            assert checked > 60  # every disc touches something: the floor or a partner
+    assert sim.table.keeps_damping is False
+    assert np.abs(runs[0] - runs[1]).max() < 1e-12
+
+
 def three_disc_stack(sim, r=0.02, gap=0.002):
     """Two discs on the floor, one resting on both."""
     sim.add_disc((-(r + gap / 2), r - M * G / K), r)

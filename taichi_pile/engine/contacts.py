@@ -8,7 +8,8 @@ reads its records from buffer `parity` and writes the contacts that are still cl
 buffer 1 - parity; a contact that opened is simply not written again, which deletes it.
 A disc that would need more slots sets the overflow error (never a silent drop).
 
-What the history needs (partner, mode, delta_t, the previous v_t, and for a material with the
+What the history needs (partner, mode, delta_t, the previous v_t, in a world of up to
+KEEP_DAMPING_UP_TO discs the pair's damping constants, and for a material with the
 elastic-plastic rolling law the rolling spring) is written at every evaluation; what only a snapshot reads (F_n, F_t, the overlap) only
 when `record` is set, which the stepping kernels do for the last step of every advance: that
 is a third of the table's traffic, the engine's bottleneck in a large dense bed.
@@ -20,18 +21,27 @@ import taichi as ti
 STATIC = 0
 DYNAMIC = 1
 
+# A world of up to this many discs keeps each contact's damping constants in its record, which
+# spares a square root or two and a division per contact and step: 10-20 % on the settled paper
+# pile (600 discs), as fast at 10,000, but 15-25 % slower at 100,000, where the wider records
+# cost more memory traffic than the arithmetic they save (docs/ARCHITECTURE.md).
+KEEP_DAMPING_UP_TO = 10_000
+
 
 @ti.data_oriented
 class ContactTable:
     def __init__(self, capacity: int, max_contacts: int, rotation: bool = True):
         self.capacity = int(capacity)
         self.max_contacts = int(max_contacts)
+        self.keeps_damping = self.capacity <= KEEP_DAMPING_UP_TO
         self.rotation = rotation  # without it the rolling spring stays 0 and is never written
         shape = (2, self.capacity, self.max_contacts)
         self.partner = ti.field(ti.i32)
         self.mode = ti.field(ti.i8)
-        # (delta_t, the previous step's v_t) side by side: read and written together every step
-        self.history = ti.Vector.field(2, ti.f64)
+        # (delta_t, the previous step's v_t) side by side: read and written together every
+        # step; with keeps_damping also the pair's (gamma_n, gamma_t), computed when the
+        # contact starts (gamma_n < 0: not known, as in a record restored from a snapshot)
+        self.history = ti.Vector.field(4 if self.keeps_damping else 2, ti.f64)
         self.rolling = ti.field(ti.f64)  # the elastic-plastic rolling spring's torque (N m)
         # what the force evaluation found, kept for snapshots
         self.normal_force = ti.field(ti.f64)
@@ -55,12 +65,15 @@ class ContactTable:
         return slot
 
     @ti.func
-    def write(self, buf, i, q, j, mode, delta_t, vt, has_spring, rolling, fn, ft, overlap):
+    def write(self, buf, i, q, j, mode, delta_t, vt, damping, has_spring, rolling, fn, ft, overlap):
         """has_spring: the contact's material has the elastic-plastic rolling spring, whose
         torque `rolling` is kept; no other contact reads or writes that column."""
         self.partner[buf, i, q] = j
         self.mode[buf, i, q] = ti.cast(mode, ti.i8)
-        self.history[buf, i, q] = ti.Vector([delta_t, vt])
+        if ti.static(self.keeps_damping):
+            self.history[buf, i, q] = ti.Vector([delta_t, vt, damping[0], damping[1]])
+        else:
+            self.history[buf, i, q] = ti.Vector([delta_t, vt])
         if ti.static(self.rotation):
             if has_spring:
                 self.rolling[buf, i, q] = rolling

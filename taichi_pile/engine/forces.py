@@ -78,14 +78,25 @@ class Materials:
         self.eta_r[index] = mat.eta_r
 
     @ti.func
-    def normal(self, p, delta_n, v_n, m_eff):
-        """(force applied, force for the friction cap, gamma_n)."""
-        gamma_n = _normal_damping(self.zeta[p], m_eff, self.k_n[p])
+    def damping(self, p, m_i, m_j):
+        """(gamma_n, gamma_t) of a contact of material p between discs of contact masses m_i
+        and m_j (DISC; the floor and the walls: m_i alone). They stay the same while the
+        contact lasts, so its record keeps them."""
+        m_eff = m_i
+        m_small = m_i
+        if p == DISC:
+            m_eff = _reduced_mass(m_i, m_j)
+            m_small = ti.min(m_i, m_j)
+        return ti.Vector([_normal_damping(self.zeta[p], m_eff, self.k_n[p]), self.gamma_t_of(p, m_small)])
+
+    @ti.func
+    def normal(self, p, delta_n, v_n, gamma_n):
+        """(force applied, force for the friction cap)."""
         f = self.k_n[p] * delta_n - gamma_n * v_n
         cap = ti.max(f, 0.0)
         if self.clip[p]:
             f = cap
-        return f, cap, gamma_n
+        return f, cap
 
     @ti.func
     def gamma_t_of(self, p, m_small):
@@ -203,12 +214,13 @@ class ContactForces:
         self.floor = ti.field(ti.i32, shape=())  # 1: the floor y = 0 is there (domain.floor)
 
     @ti.func
-    def pair(self, p, n, delta_n, v_rel, m_i, m_j, spin, is_new, mode_old, delta_old, vt_prev, dt):
+    def pair(self, p, n, delta_n, v_rel, damping, spin, is_new, mode_old, delta_old, vt_prev, dt):
         """The laws of one contact of disc i with j at the predicted state (MODEL.md 2-4).
 
-        p: material (DISC, or FLOOR with m_j ignored); n: unit normal from j to i; v_rel:
-        v_i - v_j; spin: R_i w_i + R_j w_j (used with rotation). Returns the force on i, F_t,
-        the new (mode, delta_t), v_t, F_n and the pair's gamma_t and gamma_n.
+        p: material (DISC, FLOOR or a wall's); n: unit normal from j to i; v_rel: v_i - v_j;
+        damping: the pair's (gamma_n, gamma_t) (Materials.damping); spin: R_i w_i + R_j w_j
+        (used with rotation). Returns the force on i, F_t, the new (mode, delta_t), v_t, F_n
+        and the pair's gamma_t and gamma_n.
         """
         mats = self.materials
         t = ti.Vector([-n[1], n[0]])
@@ -216,13 +228,8 @@ class ContactForces:
         v_t = v_rel.dot(t)
         if ti.static(self.rotation):
             v_t -= spin
-        m_eff = m_i
-        m_small = m_i
-        if p == DISC:
-            m_eff = _reduced_mass(m_i, m_j)
-            m_small = ti.min(m_i, m_j)
-        f_n, f_cap, gamma_n = mats.normal(p, delta_n, v_n, m_eff)
-        gamma_t = mats.gamma_t_of(p, m_small)
+        gamma_n, gamma_t = damping[0], damping[1]
+        f_n, f_cap = mats.normal(p, delta_n, v_n, gamma_n)
         f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_old, vt_prev, dt)
         return f_n * n + f_t * t, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n
 
@@ -245,20 +252,25 @@ class ContactForces:
         has_spring = False
         if ti.static(self.rotation):
             has_spring = self.materials.rolling[p] == ROLL_ELASTIC_PLASTIC
+        damping = ti.Vector([-1.0, 0.0])
         if not is_new:
             mode_old = ti.cast(table.mode[old, i, q], ti.i32)
             history = table.history[old, i, q]
             delta_old, vt_prev = history[0], history[1]
+            if ti.static(table.keeps_damping):
+                damping = ti.Vector([history[2], history[3]])
             if has_spring:
                 spring_old = table.rolling[old, i, q]
+        if damping[0] < 0.0:  # not kept, a new contact, or one restored from a snapshot
+            damping = self.materials.damping(p, m_i, m_j)
         f, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n = self.pair(
-            p, n, delta_n, v_rel, m_i, m_j, spin, is_new, mode_old, delta_old, vt_prev, dt)
+            p, n, delta_n, v_rel, damping, spin, is_new, mode_old, delta_old, vt_prev, dt)
         torque_r, spring, slope_r = 0.0, 0.0, 0.0
         if ti.static(self.rotation):
             torque_r, spring, slope_r = self.materials.rolling_torque(
                 p, roll[0], roll[1], roll[2], ti.max(f_n, 0.0), spring_old, is_new, dt)
         if owns and slot < table.max_contacts:
-            table.write(new, i, slot, j, mode, delta_t, v_t, has_spring, spring, f_n, f_t, delta_n)
+            table.write(new, i, slot, j, mode, delta_t, v_t, damping, has_spring, spring, f_n, f_t, delta_n)
         return f, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n, torque_r, slope_r
 
     @ti.func

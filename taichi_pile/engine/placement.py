@@ -208,5 +208,5 @@ class DiscPlacement:
     def _new_contact_force(self, p, delta_n, n, v_rel, m_i, m_j, spin, dt):
         """Force on a disc from a contact that starts now, and its F_t (for the torque)."""
         f, f_t, _mode, _delta_t, _v_t, _f_n, _g_t, _g_n = self.forces.pair(
-            p, n, delta_n, v_rel, m_i, m_j, spin, True, 0, 0.0, 0.0, dt)
+            p, n, delta_n, v_rel, self.forces.materials.damping(p, m_i, m_j), spin, True, 0, 0.0, 0.0, dt)
         return f, f_t

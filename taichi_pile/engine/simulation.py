@@ -309,7 +309,8 @@ class Simulation:
         for k in range(owner.shape[0]):
             i = owner[k]
             q = self.table.count[p, i]
-            self.table.write(p, i, q, partner[k], mode[k], delta_t[k], 0.0, True, 0.0, f_n[k], f_t[k], overlap[k])
+            self.table.write(p, i, q, partner[k], mode[k], delta_t[k], 0.0, ti.Vector([-1.0, 0.0]), True, 0.0,
+                             f_n[k], f_t[k], overlap[k])
             self.table.count[p, i] = q + 1
 
     # ---- the phases --------------------------------------------------------------------------
