@@ -10,9 +10,10 @@ A disc that would need more slots sets the overflow error (never a silent drop).
 
 What the history needs (partner, mode, delta_t, the previous v_t, in a world of up to
 KEEP_DAMPING_UP_TO discs the pair's damping constants, and for a material with the
-elastic-plastic rolling law the rolling spring) is written at every evaluation; what only a snapshot reads (F_n, F_t, the overlap) only
-when `record` is set, which the stepping kernels do for the last step of every advance: that
-is a third of the table's traffic, the engine's bottleneck in a large dense bed.
+elastic-plastic rolling law the rolling spring) is written at every evaluation; what only a
+snapshot reads (F_n, F_t, the overlap) only when `record` is set, which the stepping kernels
+do for the last step of every advance: that is a third of the table's traffic, the engine's
+bottleneck in a large dense bed.
 """
 
 

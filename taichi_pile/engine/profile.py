@@ -29,8 +29,8 @@ class PhaseProfiler:
         # the untimed step runs every phase, so that all compile here (a build with no
         # request runs loops of no trips)
         walls = sim.kernel_walls()
-        for phase in phases.values():
-            self._kernel_phase(phase, walls)
+        for name, phase in phases.items():
+            self._kernel_phase(phase, walls, name != "correct")
         self._kernel_flip()
         sim._steps += 1
         seconds = dict.fromkeys(PHASES, 0.0)
@@ -41,7 +41,7 @@ class PhaseProfiler:
             for name, phase in phases.items():
                 t0 = time.perf_counter()
                 if self._runs(name):
-                    self._kernel_phase(phase, walls)
+                    self._kernel_phase(phase, walls, name != "correct")
                 if name == "correct":
                     self._kernel_flip()
                 ti.sync()
@@ -57,21 +57,22 @@ class PhaseProfiler:
         return name != "rebuild" or self.serial or bool(self.sim.grid.rebuild_requested[None])
 
     @ti.kernel
-    def _kernel_phase(self, phase: ti.template(), walls: ti.template()):
+    def _kernel_phase(self, phase: ti.template(), walls: ti.template(), meets_walls: ti.template()):
+        """One phase; meets_walls: it takes the walls (every phase but the corrector)."""
         n = self.sim.discs.n[None]
         if ti.static(self.serial):  # as inside the many-steps kernel: every loop serial
             ti.loop_config(serialize=True)
             for _ in range(1):
-                self._run_phase(phase, n, walls)
+                self._run_phase(phase, n, walls, meets_walls)
         else:
-            self._run_phase(phase, n, walls)
+            self._run_phase(phase, n, walls, meets_walls)
 
     @ti.func
-    def _run_phase(self, phase: ti.template(), n, walls: ti.template()):
-        if ti.static(phase.__name__ == "_phase_correct"):  # the one phase that never meets a wall
-            phase(n)
-        else:
+    def _run_phase(self, phase: ti.template(), n, walls: ti.template(), meets_walls: ti.template()):
+        if ti.static(meets_walls):
             phase(n, walls)
+        else:
+            phase(n)
 
     @ti.kernel
     def _kernel_flip(self):
