@@ -3,8 +3,9 @@
 A checkpoint holds every Taichi field of the Simulation and of its parts (disc state with the
 Gear matrices of position and angle, radius, mass, inertia; both buffers of the contact table
 with partner, mode, delta_t, the previous v_t and in a small world the pair's damping, the
-counts and the parity; the neighbour grid and lists with x_build and skin; the error record; the running maxima of overlap and stability index;
-dt, gravity, corrector coefficients and materials), each at its own dtype (floats in float64),
+counts and the parity; the neighbour grid and lists with x_build and skin; the error record;
+the running maxima of overlap and stability index; dt, gravity, corrector coefficients and
+materials), each at its own dtype (floats in float64),
 at the full capacity. Next to them: the Python-side state (step count, whether the stability
 warning was given), the configuration as TOML text, the capacity and the kernel structure.
 Restoring all of it makes the continuation bit-identical to a run that was never saved.
