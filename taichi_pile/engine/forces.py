@@ -219,8 +219,7 @@ class ContactForces:
 
         p: material (DISC, FLOOR or a wall's); n: unit normal from j to i; v_rel: v_i - v_j;
         damping: the pair's (gamma_n, gamma_t) (Materials.damping); spin: R_i w_i + R_j w_j
-        (used with rotation). Returns the force on i, F_t, the new (mode, delta_t), v_t, F_n
-        and the pair's gamma_t and gamma_n.
+        (used with rotation). Returns the force on i, F_t, the new (mode, delta_t), v_t and F_n.
         """
         mats = self.materials
         t = ti.Vector([-n[1], n[0]])
@@ -231,7 +230,7 @@ class ContactForces:
         gamma_n, gamma_t = damping[0], damping[1]
         f_n, f_cap = mats.normal(p, delta_n, v_n, gamma_n)
         f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_old, vt_prev, dt)
-        return f_n * n + f_t * t, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n
+        return f_n * n + f_t * t, f_t, mode, delta_t, v_t, f_n
 
     @ti.func
     def _contact(self, p, i, j, n, delta_n, v_rel, m_i, m_j, spin, roll, old, new, slot,
@@ -263,7 +262,7 @@ class ContactForces:
                 spring_old = table.rolling[old, i, q]
         if damping[0] < 0.0:  # not kept, a new contact, or one restored from a snapshot
             damping = self.materials.damping(p, m_i, m_j)
-        f, f_t, mode, delta_t, v_t, f_n, gamma_t, gamma_n = self.pair(
+        f, f_t, mode, delta_t, v_t, f_n = self.pair(
             p, n, delta_n, v_rel, damping, spin, is_new, mode_old, delta_old, vt_prev, dt)
         torque_r, spring, slope_r = 0.0, 0.0, 0.0
         if ti.static(self.rotation):
@@ -271,7 +270,7 @@ class ContactForces:
                 p, roll[0], roll[1], roll[2], ti.max(f_n, 0.0), spring_old, is_new, dt)
         if owns and slot < table.max_contacts:
             table.write(new, i, slot, j, mode, delta_t, v_t, damping, has_spring, spring, f_n, f_t, delta_n)
-        return f, f_t, ti.cast(mode == STATIC, ti.i32), gamma_t, gamma_n, torque_r, slope_r
+        return f, f_t, ti.cast(mode == STATIC, ti.i32), damping[1], damping[0], torque_r, slope_r
 
     @ti.func
     def evaluate(self, i, discs: ti.template(), grid: ti.template(), walls: ti.template(), table: ti.template(),

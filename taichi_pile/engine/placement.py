@@ -101,7 +101,7 @@ class DiscPlacement:
         self._kernel_store(start, a["positions"], a["velocities"], a["radii"], a["masses"],
                            a["angles"], a["omegas"], a["frozen"])
         self.discs.count = start + len(a["radii"])  # with d.n, set by _kernel_store
-        self._kernel_initial_forces(start, a["velocities"], a["omegas"], self.params.kernel_walls())
+        self._kernel_initial_forces(start, a["velocities"], a["omegas"], self.params._kernel_walls())
         ratio = float(self.deepest[None])
         if ratio > DEEP_OVERLAP:
             warnings.warn(
@@ -207,6 +207,6 @@ class DiscPlacement:
     @ti.func
     def _new_contact_force(self, p, delta_n, n, v_rel, m_i, m_j, spin, dt):
         """Force on a disc from a contact that starts now, and its F_t (for the torque)."""
-        f, f_t, _mode, _delta_t, _v_t, _f_n, _g_t, _g_n = self.forces.pair(
+        f, f_t, _mode, _delta_t, _v_t, _f_n = self.forces.pair(
             p, n, delta_n, v_rel, self.forces.materials.damping(p, m_i, m_j), spin, True, 0, 0.0, 0.0, dt)
         return f, f_t

@@ -28,7 +28,7 @@ class PhaseProfiler:
         sim.table.record[None] = int(steps == 0)
         # the untimed step runs every phase, so that all compile here (a build with no
         # request runs loops of no trips)
-        walls = sim.kernel_walls()
+        walls = sim._kernel_walls()
         for name, phase in phases.items():
             self._kernel_phase(phase, walls, name != "correct")
         self._kernel_flip()

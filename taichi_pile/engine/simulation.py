@@ -314,7 +314,7 @@ class Simulation:
             self.table.count[p, i] = q + 1
 
     # ---- the phases --------------------------------------------------------------------------
-    def kernel_walls(self):
+    def _kernel_walls(self):
         """What the stepping kernels take as the walls: the WallSet once the world has a wall,
         NO_WALLS before (the walls' code is then not compiled in)."""
         return self.walls if self.walls.count else NO_WALLS
@@ -475,7 +475,7 @@ class Simulation:
         if steps == 0 or self.n_discs == 0:
             self._steps += steps
             return
-        walls = self.kernel_walls()
+        walls = self._kernel_walls()
         if self.kernel_mode == "serial":
             done = 0
             while done < steps:  # chunks keep the i32 step count and each launch bounded
@@ -528,7 +528,7 @@ class Simulation:
     def rebuild_neighbours(self) -> None:
         """Rebuild the neighbour lists now from the current positions (diagnostics, tests)."""
         if self.n_discs:
-            self._kernel_rebuild(self.kernel_walls())
+            self._kernel_rebuild(self._kernel_walls())
             self._check()
 
     def neighbour_pairs(self) -> np.ndarray:
