@@ -38,7 +38,7 @@ from .field_pack import FieldPack
 from ..io.snapshot import RunError
 
 FORMAT = "taichi-pile-checkpoint"
-VERSION = 1
+VERSION = 2  # 2: the contact table packs its records (engine/contacts.py)
 # the Simulation's state that lives in Python attributes, not in fields
 PYTHON_STATE = ("_steps", "_warned_c")
 EXTRA = "extra."

@@ -1,19 +1,27 @@
 """The sparse contact-history table (MODEL.md section 4).
 
 One record per live contact, owned by the disc with the smaller index (the floor's contacts
-by their disc) and keyed by the partner's stable index (-1 for the floor). Each disc has
-`max_contacts` slots, so memory is O(N) and independent of the neighbour structure: rebuilding
+by their disc) and keyed by the partner's stable index (-1 for the floor). A disc has at most
+`max_contacts` records, so memory is O(N) and independent of the neighbour structure: rebuilding
 the grid never touches a record. The table is double-buffered: at each force evaluation a disc
 reads its records from buffer `parity` and writes the contacts that are still closed into
 buffer 1 - parity; a contact that opened is simply not written again, which deletes it.
 A disc that would need more slots sets the overflow error (never a silent drop).
 
+The records are packed: disc i's `count[b, i]` records are the slots start[b, i] ..
+start[b, i] + count[b, i] - 1 of buffer b's pool, and the force phase places them right after
+those of disc i - 1 (`begin`). A dense bed has two or three records a disc, so packed they take
+a few cache lines a step where slots reserved for `max_contacts` records each would take one
+or more lines a disc and field: at 10,000 discs and more, that traffic was the step's largest
+cost. The pool of each buffer holds capacity x max_contacts records; a kernel that evaluates
+discs in blocks (the parallel kernel) packs each block from its own first disc's
+`first * max_contacts` on, so no two threads write the same slots.
+
 What the history needs (partner, mode, delta_t, the previous v_t, in a world of up to
 KEEP_DAMPING_UP_TO discs the pair's damping constants, and for a material with the
 elastic-plastic rolling law the rolling spring) is written at every evaluation; what only a
 snapshot reads (F_n, F_t, the overlap) only when `record` is set, which the stepping kernels
-do for the last step of every advance: that is a third of the table's traffic, the engine's
-bottleneck in a large dense bed.
+do for the last step of every advance.
 """
 
 
@@ -36,7 +44,7 @@ class ContactTable:
         self.max_contacts = int(max_contacts)
         self.keeps_damping = self.capacity <= KEEP_DAMPING_UP_TO
         self.rotation = rotation  # without it the rolling spring stays 0 and is never written
-        shape = (2, self.capacity, self.max_contacts)
+        shape = (2, self.capacity * self.max_contacts)  # each buffer's pool of records
         self.partner = ti.field(ti.i32)
         self.mode = ti.field(ti.i8)
         # (delta_t, the previous step's v_t) side by side: read and written together every
@@ -50,35 +58,54 @@ class ContactTable:
         self.overlap = ti.field(ti.f64)
         for f in (self.partner, self.mode, self.history, self.rolling, self.normal_force,
                   self.tangential_force, self.overlap):
-            ti.root.dense(ti.ijk, shape).place(f)
+            ti.root.dense(ti.ij, shape).place(f)
         self.count = ti.field(ti.i32, shape=(2, self.capacity))
+        self.start = ti.field(ti.i32, shape=(2, self.capacity))  # disc i's first slot in the pool
         self.parity = ti.field(ti.i32, shape=())  # the buffer holding the current records
         self.record = ti.field(ti.i32, shape=())  # 1: write the forces and overlap too
 
     @ti.func
+    def slot(self, buf, i, q):
+        """The pool slot of disc i's q-th record in buffer buf."""
+        return self.start[buf, i] + q
+
+    @ti.func
     def find(self, buf, i, j):
-        """Slot of i's record with partner j in buffer buf, or -1."""
+        """The pool slot of i's record with partner j in buffer buf, or -1."""
+        first = self.start[buf, i]
         slot = -1
         for q in range(self.count[buf, i]):
-            if self.partner[buf, i, q] == j:
-                slot = q
+            if self.partner[buf, first + q] == j:
+                slot = first + q
                 break
         return slot
 
     @ti.func
+    def begin(self, buf, i, first):
+        """Place disc i's records of buffer buf right after disc i - 1's, or for i = first (the
+        first disc of a block) at the start of the block's part of the pool. Discs first..i-1
+        must have been given their records in buf already."""
+        start = first * self.max_contacts
+        if i > first:
+            start = self.start[buf, i - 1] + self.count[buf, i - 1]
+        self.start[buf, i] = start
+
+    @ti.func
     def write(self, buf, i, q, j, mode, delta_t, vt, damping, has_spring, rolling, fn, ft, overlap):
-        """has_spring: the contact's material has the elastic-plastic rolling spring, whose
-        torque `rolling` is kept; no other contact reads or writes that column."""
-        self.partner[buf, i, q] = j
-        self.mode[buf, i, q] = ti.cast(mode, ti.i8)
+        """Disc i's q-th record in buffer buf (begin placed i there). has_spring: the contact's
+        material has the elastic-plastic rolling spring, whose torque `rolling` is kept; no other
+        contact reads or writes that column."""
+        k = self.slot(buf, i, q)
+        self.partner[buf, k] = j
+        self.mode[buf, k] = ti.cast(mode, ti.i8)
         if ti.static(self.keeps_damping):
-            self.history[buf, i, q] = ti.Vector([delta_t, vt, damping[0], damping[1]])
+            self.history[buf, k] = ti.Vector([delta_t, vt, damping[0], damping[1]])
         else:
-            self.history[buf, i, q] = ti.Vector([delta_t, vt])
+            self.history[buf, k] = ti.Vector([delta_t, vt])
         if ti.static(self.rotation):
             if has_spring:
-                self.rolling[buf, i, q] = rolling
+                self.rolling[buf, k] = rolling
         if self.record[None]:
-            self.normal_force[buf, i, q] = fn
-            self.tangential_force[buf, i, q] = ft
-            self.overlap[buf, i, q] = overlap
+            self.normal_force[buf, k] = fn
+            self.tangential_force[buf, k] = ft
+            self.overlap[buf, k] = overlap

@@ -253,13 +253,13 @@ class ContactForces:
             has_spring = self.materials.rolling[p] == ROLL_ELASTIC_PLASTIC
         damping = ti.Vector([-1.0, 0.0])
         if not is_new:
-            mode_old = ti.cast(table.mode[old, i, q], ti.i32)
-            history = table.history[old, i, q]
+            mode_old = ti.cast(table.mode[old, q], ti.i32)
+            history = table.history[old, q]
             delta_old, vt_prev = history[0], history[1]
             if ti.static(table.keeps_damping):
                 damping = ti.Vector([history[2], history[3]])
             if has_spring:
-                spring_old = table.rolling[old, i, q]
+                spring_old = table.rolling[old, q]
         if damping[0] < 0.0:  # not kept, a new contact, or one restored from a snapshot
             damping = self.materials.damping(p, m_i, m_j)
         f, f_t, mode, delta_t, v_t, f_n = self.pair(
@@ -280,6 +280,10 @@ class ContactForces:
         (walls.py) in a world without any."""
         old = table.parity[None]
         new = 1 - old
+        first = 0  # the first disc of i's block (the whole range without blocks), and of its records
+        if ti.static(self.blocks):
+            first = grid.block_of(i, discs.n[None]) * grid.block_size(discs.n[None])
+        table.begin(new, i, first)
         x_i = discs.position(i)
         v_i = discs.velocity(i, dt)
         r_i = discs.radius[i]
@@ -336,11 +340,9 @@ class ContactForces:
                     deepest = ti.max(deepest, delta_w)
                     deepest_ratio = ti.max(deepest_ratio, delta_w / r_i)
         # the pairs of the neighbour list: (i, j > i), and with blocks every j of another block
-        first, end = 0, 0  # i's block, [first, end)
+        end = 0  # i's block is [first, end)
         if ti.static(self.blocks):
-            size = grid.block_size(discs.n[None])
-            first = grid.block_of(i, discs.n[None]) * size
-            end = first + size
+            end = first + grid.block_size(discs.n[None])
         for q in range(grid.count(i)):
             j = grid.neighbour(i, q)
             a, b = i, j  # the pair as its owner a sees it

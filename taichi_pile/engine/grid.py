@@ -53,6 +53,12 @@ def block_size(n, smallest, count):
     return max(smallest, (n + count - 1) // count)
 
 
+# Half lists (no blocks) are built in regions of consecutive discs all the same: about REGIONS
+# of them, of at least REGION_MIN discs, each region's lists packed one after the other
+REGION_MIN = 1024
+REGIONS = 32
+
+
 _block_size = ti.func(block_size)
 
 
@@ -65,13 +71,15 @@ def _finite(x):
 @ti.data_oriented
 class NeighbourGrid:
     def __init__(self, capacity: int, max_neighbours: int, skin: float, errors, blocks=None,
-                 periodic: bool = False):
+                 periodic: bool = False, spread: int = 1):
         self.capacity = int(capacity)
         # None: half lists; (smallest block, most blocks): the parallel kernel's blocks, whose
         # size block_size(n) follows from n alone, so that the lists, and with them every
-        # force sum, are the same on any number of threads
+        # force sum, are the same on any number of threads. The lists are built a block at a
+        # time (half lists: a region of REGION_MIN.. discs), each block's packed in turn.
         self.blocks = blocks is not None
-        self.block_min, self.block_count = blocks if self.blocks else (1, 1)
+        self.block_min, self.block_count = blocks if self.blocks else (REGION_MIN, REGIONS)
+        self.spread = int(spread)  # iterations a block takes in the build's parallel loop (simulation.SPREAD)
         # compiled in: an open x pays nothing for the periodic code (its L is the run-time `period`)
         self.periodic = periodic
         self.max_neighbours = int(max_neighbours)
@@ -87,8 +95,12 @@ class NeighbourGrid:
         self.sorted_ids = ti.field(i32, shape=self.capacity)
         self.cell_count = ti.field(i32, shape=self.cell_capacity)
         self.cell_start = ti.field(i32, shape=self.cell_capacity + 1)
-        self.neighbours = ti.field(i32)
-        ti.root.dense(ti.ij, (self.capacity, self.max_neighbours)).place(self.neighbours)
+        # disc i's list: neighbours[list_start[i] .. list_start[i] + n_neighbours[i] - 1]; the
+        # lists of a block follow each other from the block's first disc's first * max_neighbours
+        # on (packed: a disc has a few neighbours, and room for max_neighbours each would spread
+        # them over several times the memory, a cost of every step in a large bed)
+        self.neighbours = ti.field(i32, shape=self.capacity * self.max_neighbours)
+        self.list_start = ti.field(i32, shape=self.capacity)
         self.n_neighbours = ti.field(i32, shape=self.capacity)
         # the square of the distance disc i may move before the lists must be rebuilt (the
         # rebuild trigger of the module's docstring)
@@ -173,10 +185,18 @@ class NeighbourGrid:
             # lists, and with them the order of every force sum, are the same on every run
             for c in range(self.n_cells[None] * self.rebuild_requested[None]):
                 self._sort_bucket(self.cell_start[c], self.cell_start[c + 1])
-        # (3) neighbour lists
-        for i in range(m):
-            self._list_of(i, n, discs)
-            discs.x_build[i] = discs.position(i)
+        # (3) neighbour lists, a block at a time (one thread a block), each packed after the last
+        size = self.block_size(n)
+        for k in range((m + size - 1) // size * self.spread):
+            if k % self.spread == 0:
+                first = k // self.spread * size
+                for i in range(first, ti.min(first + size, m)):
+                    start = first * self.max_neighbours
+                    if i > first:
+                        start = self.list_start[i - 1] + self.n_neighbours[i - 1]
+                    self.list_start[i] = start
+                    self._list_of(i, n, discs)
+                    discs.x_build[i] = discs.position(i)
         if self.rebuild_requested[None]:
             self.builds[None] += 1
             self.rebuild_requested[None] = 0
@@ -237,7 +257,7 @@ class NeighbourGrid:
                             crowded = 1
                             if listed:
                                 if count < self.max_neighbours:
-                                    self.neighbours[i, count] = j
+                                    self.neighbours[self.list_start[i] + count] = j
                                     count += 1
                                 else:
                                     self.errors.record(ERR_NEIGHBOUR_OVERFLOW, i, count + 1.0)
@@ -350,13 +370,14 @@ class NeighbourGrid:
 
     @ti.func
     def neighbour(self, i, q):
-        return self.neighbours[i, q]
+        return self.neighbours[self.list_start[i] + q]
 
     def pairs(self, n: int):
         """The (i, j) pairs, i < j, of the current lists, as a numpy array (tests, diagnostics)."""
         import numpy as np
 
-        nb = self.neighbours.to_numpy()[:n]
+        nb = self.neighbours.to_numpy()
+        start = self.list_start.to_numpy()[:n]
         cnt = self.n_neighbours.to_numpy()[:n]
-        rows = [(i, int(nb[i, q])) for i in range(n) for q in range(cnt[i]) if nb[i, q] > i]
+        rows = [(i, int(nb[start[i] + q])) for i in range(n) for q in range(cnt[i]) if nb[start[i] + q] > i]
         return np.array(rows, dtype=np.int64).reshape(-1, 2)

@@ -74,9 +74,10 @@ class Readback:
             c = t.count[p, k]
             count[k] = c
             for q in range(c):
-                rec_f[k, q, FN] = t.normal_force[p, k, q]
-                rec_f[k, q, FT] = t.tangential_force[p, k, q]
-                rec_f[k, q, OVERLAP] = t.overlap[p, k, q]
-                rec_f[k, q, DELTA_T] = t.history[p, k, q][0]
-                rec_i[k, q, PARTNER] = t.partner[p, k, q]
-                rec_i[k, q, MODE] = ti.cast(t.mode[p, k, q], ti.i32)
+                s = t.slot(p, k, q)
+                rec_f[k, q, FN] = t.normal_force[p, s]
+                rec_f[k, q, FT] = t.tangential_force[p, s]
+                rec_f[k, q, OVERLAP] = t.overlap[p, s]
+                rec_f[k, q, DELTA_T] = t.history[p, s][0]
+                rec_i[k, q, PARTNER] = t.partner[p, s]
+                rec_i[k, q, MODE] = ti.cast(t.mode[p, s], ti.i32)

@@ -77,7 +77,8 @@ class Simulation:
         parallel = mode == "parallel"
         self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors,
                                   _blocks(self.arch, self.capacity) if parallel else None,
-                                  periodic=self._structure["periodic"])
+                                  periodic=self._structure["periodic"],
+                                  spread=SPREAD if self.arch == "cpu" else 1)
         self.table = ContactTable(self.capacity, num.max_contacts, cfg.rotation)
         self.walls = WallSet(self.capacity, self.errors)
         self._wall_materials: list = []  # the distinct wall materials, from FIRST_WALL_MATERIAL on
@@ -288,30 +289,55 @@ class Simulation:
             return
         if i.min() < 0 or i.max() >= self.n_discs:
             raise ValueError(f"contacts: owners must be discs of this world (0..{self.n_discs - 1})")
-        counts = np.bincount(i, minlength=self.n_discs)
-        if counts.max() > self.table.max_contacts:
-            raise CapacityError(f"contacts: disc {int(counts.argmax())} has {int(counts.max())} records, more "
-                                f"than numerics.max_contacts = {self.table.max_contacts}")
+        added = np.bincount(i, minlength=self.n_discs).astype(np.int32)
+        live = self.table.count.to_numpy()[int(self.table.parity[None]), :self.n_discs]
+        if (added + live).max() > self.table.max_contacts:
+            k = int((added + live).argmax())
+            raise CapacityError(f"contacts: disc {k} would have {int(added[k] + live[k])} records ({int(added[k])} "
+                                f"given, {int(live[k])} live), more than numerics.max_contacts = {self.table.max_contacts}")
         f64 = np.float64
         self._kernel_restore_contacts(
-            i, np.asarray(contacts.j, dtype=np.int32),
+            added, i, np.asarray(contacts.j, dtype=np.int32),
             np.where(np.asarray(contacts.static), STATIC, DYNAMIC).astype(np.int32),
             np.asarray(contacts.delta_t, dtype=f64), np.asarray(contacts.normal_force, dtype=f64),
             np.asarray(contacts.tangential_force, dtype=f64), np.asarray(contacts.overlap, dtype=f64))
 
     @ti.kernel
-    def _kernel_restore_contacts(self, owner: ti.types.ndarray(), partner: ti.types.ndarray(),
+    def _kernel_restore_contacts(self, added: ti.types.ndarray(), owner: ti.types.ndarray(), partner: ti.types.ndarray(),
                                  mode: ti.types.ndarray(), delta_t: ti.types.ndarray(),
                                  f_n: ti.types.ndarray(), f_t: ti.types.ndarray(), overlap: ti.types.ndarray()):
-        p = self.table.parity[None]
-        self.table.record[None] = 1  # the snapshot's forces, as a recorded step left them
+        # the records go to the other buffer, packed as a force evaluation packs them: each
+        # disc's live records, then room for the snapshot's, written in its order; that buffer
+        # then becomes the current one
+        t = self.table
+        p = t.parity[None]
+        b = 1 - p
+        t.record[None] = 1  # the snapshot's forces, as a recorded step left them
+        n = self.discs.n[None]
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            t.begin(b, i, 0)
+            for q in range(t.count[p, i]):
+                s = t.slot(p, i, q)
+                k = t.slot(b, i, q)
+                t.partner[b, k] = t.partner[p, s]
+                t.mode[b, k] = t.mode[p, s]
+                t.history[b, k] = t.history[p, s]
+                t.rolling[b, k] = t.rolling[p, s]
+                t.normal_force[b, k] = t.normal_force[p, s]
+                t.tangential_force[b, k] = t.tangential_force[p, s]
+                t.overlap[b, k] = t.overlap[p, s]
+            t.count[b, i] = t.count[p, i] + added[i]  # the room the next disc's records start after
+        for i in range(n):
+            t.count[b, i] -= added[i]
         ti.loop_config(serialize=True)  # slots in the snapshot's order
         for k in range(owner.shape[0]):
             i = owner[k]
-            q = self.table.count[p, i]
-            self.table.write(p, i, q, partner[k], mode[k], delta_t[k], 0.0, ti.Vector([-1.0, 0.0]), True, 0.0,
-                             f_n[k], f_t[k], overlap[k])
-            self.table.count[p, i] = q + 1
+            q = t.count[b, i]
+            t.write(b, i, q, partner[k], mode[k], delta_t[k], 0.0, ti.Vector([-1.0, 0.0]), True, 0.0,
+                    f_n[k], f_t[k], overlap[k])
+            t.count[b, i] = q + 1
+        t.parity[None] = b
 
     # ---- the phases --------------------------------------------------------------------------
     def _kernel_walls(self):
@@ -512,9 +538,10 @@ class Simulation:
         p = self.table.parity[None]
         for i in range(self.discs.n[None]):
             for q in range(self.table.count[p, i]):
-                self.table.normal_force[p, i, q] = ti.math.nan
-                self.table.tangential_force[p, i, q] = ti.math.nan
-                self.table.overlap[p, i, q] = ti.math.nan
+                k = self.table.slot(p, i, q)
+                self.table.normal_force[p, k] = ti.math.nan
+                self.table.tangential_force[p, k] = ti.math.nan
+                self.table.overlap[p, k] = ti.math.nan
 
     def profile(self, steps: int) -> dict:
         """Advance 1 + `steps` steps phase by phase, timing each (engine/profile.py): the same
@@ -637,7 +664,7 @@ class Simulation:
         for k in range(n):
             for q in range(self.table.count[p, k]):
                 self._touching[k] = 1
-                j = self.table.partner[p, k, q]
+                j = self.table.partner[p, self.table.slot(p, k, q)]
                 if j >= 0:
                     self._touching[j] = 1
         moving = 0
