@@ -2,6 +2,7 @@
 rebuilds, capacities that raise, Newton's third law, the run-time stability check, and the
 two kernel modes agreeing."""
 
+import dataclasses
 import math
 import warnings
 
@@ -181,6 +182,7 @@ def test_damping_kept_in_the_records_is_the_pairs_and_changes_no_trajectory(make
         if sim.table.keeps_damping:
             p = sim.table.parity[None]
             count = sim.table.count.to_numpy()[p, :sim.n_discs]
+            start = sim.table.start.to_numpy()[p, :sim.n_discs]
             partner = sim.table.partner.to_numpy()[p]
             history = sim.table.history.to_numpy()[p]
             mass = sim.discs.mass.to_numpy()
@@ -188,12 +190,12 @@ def test_damping_kept_in_the_records_is_the_pairs_and_changes_no_trajectory(make
             checked = 0
             for i in range(sim.n_discs):
                 for q in range(count[i]):
-                    j = partner[i, q]
+                    j = partner[start[i] + q]
                     mat, m_eff, m_small = sim.cfg.floor_material, mass[i], mass[i]
                     if j >= 0:
                         mat, m_eff, m_small = sim.cfg.material, laws.reduced_mass(mass[i], mass[j]), min(mass[i], mass[j])
                     want = (laws.normal_damping(mat.zeta, m_eff, mat.k_n), laws.paper_tangential_damping(m_small, mat.k_t))
-                    assert history[i, q, 2:] == pytest.approx(want, rel=1e-14), (i, j)
+                    assert history[start[i] + q, 2:] == pytest.approx(want, rel=1e-14), (i, j)
                     checked += 1
             assert checked > 60  # every disc touches something: the floor or a partner
     assert sim.table.keeps_damping is False
@@ -225,8 +227,7 @@ def test_contact_history_survives_neighbour_rebuilds(make_sim):
     orders = set()
     for _ in range(300):
         sim.rebuild_neighbours()
-        count = int(sim.grid.n_neighbours.to_numpy()[0])
-        orders.add(tuple(sim.grid.neighbours.to_numpy()[0, :count]))
+        orders.add(tuple(sim.grid.lists(1)[0]))
         sim.advance(1)
     assert sim.neighbour_builds >= builds + 300
     assert {frozenset(o) for o in orders} == {frozenset({1, 2})} and len(orders) == 2  # (1, 2) and (2, 1)
@@ -266,6 +267,60 @@ def settled_block(sim, n, steps=60000):
         sim.add_disc((x, y), r)
     sim.advance(steps)
     return sim.snapshot()
+
+
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+def test_records_and_lists_are_packed_disc_after_disc(make_sim, mode):
+    """The contact records and the neighbour lists are packed (contacts.py, grid.py): each
+    disc's follow the previous disc's, from the first disc of each block (the serial kernel's
+    records: of the whole world) at first * capacity-per-disc, and every record and entry is
+    the one the snapshot and the brute force give."""
+    sim = make_sim(config(numerics=dict(kernel_mode=mode)), capacity=256)
+    s = settled_block(sim, 200, steps=20000)
+    n, t, g = sim.n_discs, sim.table, sim.grid
+    p = t.parity[None]
+    count, start = t.count.to_numpy()[p, :n], t.start.to_numpy()[p, :n]
+    assert count.sum() == len(s.contacts.i) > 50
+    # discs packed one after the other: the serial kernel's records all together, else by block
+    records = n if mode == "serial" else g.block_size_for(n)
+    lists = g.block_size_for(n)
+    assert n // lists >= 8  # several blocks (half lists: regions) of lists
+    for size, st, cnt, room in ((records, start, count, t.max_contacts),
+                                (lists, g.list_start.to_numpy()[:n], g.n_neighbours.to_numpy()[:n], g.max_neighbours)):
+        for i in range(n):
+            block_first = i // size * size
+            want = block_first * room if i == block_first else st[i - 1] + cnt[i - 1]
+            assert st[i] == want, (i, mode)
+    partner = t.partner.to_numpy()[p]
+    got = {(i, int(partner[start[i] + q])) for i in range(n) for q in range(count[i])}
+    assert got == set(zip(s.contacts.i.tolist(), s.contacts.j.tolist()))
+    sim.rebuild_neighbours()
+    pairs = set(map(tuple, sim.neighbour_pairs().tolist()))
+    assert pairs == brute_force_pairs(sim.snapshot().position, s.radius, sim.cfg.numerics.skin)
+
+
+def test_restored_records_join_the_live_ones(make_sim):
+    """restore_contacts packs the records it is given after each disc's live ones; more than
+    numerics.max_contacts for a disc is refused before anything is written."""
+    sim = make_sim(config(), capacity=256)
+    s = settled_block(sim, 200, steps=20000)
+    c = s.contacts
+    record = lambda c: sorted(zip(c.i.tolist(), c.j.tolist(), c.static.tolist(), c.delta_t.tolist()))
+    fresh = make_sim(config(), capacity=256)
+    fresh.add_discs(s.position, s.radius, velocities=s.velocity, masses=s.mass)
+    half = np.arange(len(c.i)) % 2 == 0
+    part = lambda keep: dataclasses.replace(c, **{f.name: getattr(c, f.name)[keep] for f in dataclasses.fields(c)})
+    fresh.restore_contacts(part(half))
+    fresh.restore_contacts(part(~half))
+    assert record(fresh.snapshot().contacts) == record(c)
+    k = c.i[0]
+    mine = part(c.i == k)  # disc k's records, given again until they no longer fit
+    while np.count_nonzero(fresh.snapshot().contacts.i == k) + len(mine.i) <= sim.cfg.numerics.max_contacts:
+        fresh.restore_contacts(mine)
+    before = record(fresh.snapshot().contacts)
+    with pytest.raises(tp.CapacityError, match=f"disc {k} .*numerics.max_contacts"):
+        fresh.restore_contacts(mine)
+    assert record(fresh.snapshot().contacts) == before
 
 
 def test_newtons_third_law_on_a_random_packed_pile(make_sim):

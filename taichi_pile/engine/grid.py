@@ -372,12 +372,16 @@ class NeighbourGrid:
     def neighbour(self, i, q):
         return self.neighbours[self.list_start[i] + q]
 
+    def lists(self, n: int) -> list:
+        """Each of discs 0..n-1's list as a numpy array, in list order (tests, diagnostics)."""
+        nb = self.neighbours.to_numpy()
+        start = self.list_start.to_numpy()[:n]
+        cnt = self.n_neighbours.to_numpy()[:n]
+        return [nb[start[i]:start[i] + cnt[i]] for i in range(n)]
+
     def pairs(self, n: int):
         """The (i, j) pairs, i < j, of the current lists, as a numpy array (tests, diagnostics)."""
         import numpy as np
 
-        nb = self.neighbours.to_numpy()
-        start = self.list_start.to_numpy()[:n]
-        cnt = self.n_neighbours.to_numpy()[:n]
-        rows = [(i, int(nb[start[i] + q])) for i in range(n) for q in range(cnt[i]) if nb[start[i] + q] > i]
+        rows = [(i, int(j)) for i, row in enumerate(self.lists(n)) for j in row if j > i]
         return np.array(rows, dtype=np.int64).reshape(-1, 2)
