@@ -11,8 +11,8 @@ warning was given), the configuration as TOML text, the capacity and the kernel 
 Restoring all of it makes the continuation bit-identical to a run that was never saved.
 
 File layout (numpy .npz, written atomically): "format" = "taichi-pile-checkpoint",
-"version" = 1, "config_toml", "capacity", "structure" (JSON), "python_state" (JSON), and one
-array per field named "<part>.<attribute>", e.g. "discs.gear", "table.history", "sim._max_c".
+"version" = 2 (since the contact records and neighbour lists are packed), "config_toml",
+"capacity", "structure" (JSON), "python_state" (JSON), and one array per field named "<part>.<attribute>", e.g. "discs.gear", "table.history", "sim._max_c".
 Extra arrays (e.g. a deposition's own state) may be stored next to them under names that
 begin with "extra.".
 
@@ -38,7 +38,7 @@ from .field_pack import FieldPack
 from ..io.snapshot import RunError
 
 FORMAT = "taichi-pile-checkpoint"
-VERSION = 2  # 2: the contact table packs its records (engine/contacts.py)
+VERSION = 2  # 1: records and lists in fixed slots a disc; 2: packed (contacts.py, grid.py)
 # the Simulation's state that lives in Python attributes, not in fields
 PYTHON_STATE = ("_steps", "_warned_c")
 EXTRA = "extra."
