@@ -92,6 +92,20 @@ def test_rebuild_margins_keep_every_unlisted_pair_apart_until_the_next_build(mak
     i, j, gap = unlisted_gaps(sim, period)
     assert len(gap) > 1000 and np.all(gap >= margin[i] + margin[j])
     pos, rad = sim.snapshot().position, sim.snapshot().radius
+    # the few discs with no partner within the skin get half the exact gap to their nearest
+    d = pos[:, None, :] - pos[None, :, :]
+    if period:
+        d[..., 0] -= period * np.round(d[..., 0] / period)
+    gaps = np.linalg.norm(d, axis=2) - rad[:, None] - rad[None, :]
+    np.fill_diagonal(gaps, np.inf)
+    nearest = gaps.min(axis=1)
+    lonely = nearest > skin
+    assert np.count_nonzero(lonely) > 20
+    if period:  # no walls to cut the margins
+        assert margin[lonely] == pytest.approx(0.5 * nearest[lonely], abs=1e-7)
+    else:
+        assert np.all(margin[lonely] <= 0.5 * nearest[lonely]) and np.count_nonzero(
+            np.isclose(margin[lonely], 0.5 * nearest[lonely], atol=1e-7)) > 10
     near = sim.walls.near.to_numpy()
     n_near = sim.walls.n_near.to_numpy()
     for w, seg in enumerate(sim.wall_segments()):

@@ -34,7 +34,10 @@ R_max. For a pair not listed, G_i, G_j and the skin are each at most its gap, so
 margins together (max(skin, G_i) / 2 + max(skin, G_j) / 2) never exceed it: no pair can touch
 before some disc has moved its margin. The walls cut the margin to half the gap to the nearest
 unlisted wall (walls.py). A disc falling through empty space thus moves about a disc diameter
-between builds instead of skin/2: the paper's run rebuilds 3.4 times less often.
+between builds instead of skin/2: the paper's run rebuilds 3.4 times less often. When such
+isolated discs are few (EXACT_GAP_PAIRS), the build then searches all discs for each one's
+nearest and gives it half that exact gap, if larger: a disc falling far above the pile (or
+far behind the one released before it) then moves many diameters between builds.
 
 Every loop reads its trip count from the `rebuild_requested` flag, so the same funcs run inside the
 serial many-steps kernel and as guarded top-level parallel loops of the per-step kernel.
@@ -52,6 +55,12 @@ def block_size(n, smallest, count):
     """Discs a block of the parallel lists holds, for n discs: n / count, at least `smallest`."""
     return max(smallest, (n + count - 1) // count)
 
+
+# A build finds the exact gap to the nearest other disc for the discs with no partner within
+# the skin when that costs at most EXACT_GAP_PAIRS distances (isolated discs x discs): in a
+# deposition a few discs fall through empty space, and a margin of half their real gap instead
+# of half a cell's lets them fall several times farther between builds
+EXACT_GAP_PAIRS = 32_768
 
 # Half lists (no blocks) are built in regions of consecutive discs all the same: about REGIONS
 # of them, of at least REGION_MIN discs, each region's lists packed one after the other
@@ -105,6 +114,8 @@ class NeighbourGrid:
         # the square of the distance disc i may move before the lists must be rebuilt (the
         # rebuild trigger of the module's docstring)
         self.margin2 = ti.field(f64, shape=self.capacity)
+        self.isolated = ti.field(i32, shape=self.capacity)  # the discs with no partner within the skin
+        self.n_isolated = ti.field(i32, shape=())
         # grid geometry of the last build
         self.lo = ti.Vector.field(2, f64, shape=())
         self.hi = ti.Vector.field(2, f64, shape=())
@@ -186,6 +197,8 @@ class NeighbourGrid:
             for c in range(self.n_cells[None] * self.rebuild_requested[None]):
                 self._sort_bucket(self.cell_start[c], self.cell_start[c + 1])
         # (3) neighbour lists, a block at a time (one thread a block), each packed after the last
+        if self.rebuild_requested[None]:
+            self.n_isolated[None] = 0
         size = self.block_size(n)
         for k in range((m + size - 1) // size * self.spread):
             if k % self.spread == 0:
@@ -197,6 +210,12 @@ class NeighbourGrid:
                     self.list_start[i] = start
                     self._list_of(i, n, discs)
                     discs.x_build[i] = discs.position(i)
+        # (4) the isolated discs' exact gaps, when they are few
+        isolated = self.n_isolated[None] * self.rebuild_requested[None]
+        if isolated > EXACT_GAP_PAIRS // ti.max(n, 1):
+            isolated = 0
+        for k in range(isolated):
+            self._exact_margin(self.isolated[k], n, discs)
         if self.rebuild_requested[None]:
             self.builds[None] += 1
             self.rebuild_requested[None] = 0
@@ -267,7 +286,22 @@ class NeighbourGrid:
         margin = 0.5 * skin
         if not crowded and _finite(xi):
             margin = 0.5 * ti.max(skin, gap - 1e-6 * self.cell_size[None])  # less a rounding allowance
+            self.isolated[ti.atomic_add(self.n_isolated[None], 1)] = i
         self.margin2[i] = margin * margin
+
+    @ti.func
+    def _exact_margin(self, i, n, discs: ti.template()):
+        """Half the gap of isolated disc i to the nearest other disc (a brute-force search), if
+        that is more than the margin its cells gave: it is a lower bound of its gap to each."""
+        xi, ri = discs.position(i), discs.radius[i]
+        gap = 1e300
+        for j in range(n):
+            if j != i and _finite(discs.position(j)):
+                d = self.separation(xi, discs.position(j))
+                gap = ti.min(gap, ti.sqrt(d.dot(d)) - ri - discs.radius[j])
+        margin = 0.5 * (gap - 1e-6 * self.cell_size[None])  # less a rounding allowance
+        if margin * margin > self.margin2[i]:
+            self.margin2[i] = margin * margin
 
     @ti.func
     def _scan_bucket(self, cxy, k, nx, ny, hashed):
