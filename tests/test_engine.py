@@ -101,11 +101,12 @@ def test_rebuild_margins_keep_every_unlisted_pair_apart_until_the_next_build(mak
     nearest = gaps.min(axis=1)
     lonely = nearest > skin
     assert np.count_nonzero(lonely) > 20
+    assert np.all(margin[lonely] <= 0.5 * nearest[lonely])
     if period:  # no walls to cut the margins
         assert margin[lonely] == pytest.approx(0.5 * nearest[lonely], abs=1e-7)
-    else:
-        assert np.all(margin[lonely] <= 0.5 * nearest[lonely]) and np.count_nonzero(
-            np.isclose(margin[lonely], 0.5 * nearest[lonely], atol=1e-7)) > 10
+    # the 3 x 3 cells alone bound a gap by less than 1.5 cells: more than a cell is the search's
+    cell = 2 * rad.max() + skin
+    assert np.count_nonzero(margin[lonely] > 0.5 * cell) > 10
     near = sim.walls.near.to_numpy()
     n_near = sim.walls.n_near.to_numpy()
     for w, seg in enumerate(sim.wall_segments()):
