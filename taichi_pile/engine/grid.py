@@ -300,7 +300,7 @@ class NeighbourGrid:
                 d = self.separation(xi, discs.position(j))
                 gap = ti.min(gap, ti.sqrt(d.dot(d)) - ri - discs.radius[j])
         margin = 0.5 * (gap - 1e-6 * self.cell_size[None])  # less a rounding allowance
-        if margin * margin > self.margin2[i]:
+        if margin > 0.0 and margin * margin > self.margin2[i]:
             self.margin2[i] = margin * margin
 
     @ti.func
