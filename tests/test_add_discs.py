@@ -1,6 +1,7 @@
 """Simulation.add_discs: arrays in, the same state as add_disc one by one, bad arrays refused
 with a message that names the argument."""
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -47,6 +48,31 @@ def test_add_discs_equals_add_disc_one_by_one(make_sim, mode):
     for name in ("position", "velocity", "force"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert np.array_equal(a.contacts.delta_t, b.contacts.delta_t) and builds_a == builds_b
+
+
+def test_add_discs_and_restore_contacts_take_strided_and_fortran_ordered_arrays(make_sim):
+    """Fortran-ordered arrays (as a snapshot read from a file holds them) and strided views (every
+    other record) give the state that contiguous copies give, in add_discs and restore_contacts."""
+    pos, r, vel = packed_discs(120)
+    results = []
+    for view in (False, True):
+        layout = np.asfortranarray if view else np.ascontiguousarray  # Fortran-ordered: not C-ordered
+        take = (lambda a: a[::2]) if view else (lambda a: a[::2].copy())  # every other record
+        sim = make_sim(config(), capacity=128)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            sim.add_discs(layout(pos), r, velocities=layout(vel))
+            sim.advance(2000)
+        gear = sim.discs.gear.to_numpy()[:120].copy()
+        s = sim.snapshot()
+        assert len(s.contacts) > 5
+        fresh = make_sim(config(), capacity=129)  # another pooled world than sim's
+        fresh.add_discs(s.position, s.radius, velocities=s.velocity, masses=s.mass)
+        fresh.restore_contacts(dataclasses.replace(s.contacts, **{
+            f.name: take(getattr(s.contacts, f.name)) for f in dataclasses.fields(s.contacts)}))
+        results.append((gear, fresh.snapshot().contacts.delta_t))
+    assert np.array_equal(results[0][0], results[1][0]) and np.array_equal(results[0][1], results[1][1])
+    assert len(results[0][1]) > 2
 
 
 def test_add_discs_takes_masses_and_the_configured_rule(make_sim):

@@ -33,7 +33,9 @@ def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, r
     (mass_of(radius), the configured rule), omegas and angles (N,) or None (0), frozen (N,)
     bool or None (none glued).
     """
-    pos = np.asarray(positions, dtype=np.float64)
+    # contiguous copies where needed (the kernels take C-ordered arrays; a slice of a
+    # snapshot's arrays, or a transposed array, is not)
+    pos = np.ascontiguousarray(positions, dtype=np.float64)
     if pos.ndim != 2 or pos.shape[1] != 2:
         raise ValueError(f"positions: must have shape (N, 2), got {pos.shape}")
     n = len(pos)
@@ -41,7 +43,7 @@ def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, r
     def column(name, value, shape, default):
         if value is None:
             return np.full(shape, default, dtype=np.float64)
-        a = np.asarray(value, dtype=np.float64)
+        a = np.ascontiguousarray(value, dtype=np.float64)
         if a.shape != shape:
             raise ValueError(f"{name}: must have shape {shape} like positions, got {a.shape}")
         return a

@@ -284,7 +284,7 @@ class Simulation:
         static springs go on loaded. What a snapshot does not store starts at 0: the
         previous-step v_t (it only feeds the sign-reversal test of a dynamic contact at the
         first step) and the elastic-plastic rolling spring."""
-        i = np.asarray(contacts.i, dtype=np.int32)
+        i = np.ascontiguousarray(contacts.i, dtype=np.int32)  # the kernel takes C-ordered arrays
         if len(i) == 0:
             return
         if i.min() < 0 or i.max() >= self.n_discs:
@@ -297,10 +297,10 @@ class Simulation:
                                 f"given, {int(live[k])} live), more than numerics.max_contacts = {self.table.max_contacts}")
         f64 = np.float64
         self._kernel_restore_contacts(
-            added, i, np.asarray(contacts.j, dtype=np.int32),
+            added, i, np.ascontiguousarray(contacts.j, dtype=np.int32),
             np.where(np.asarray(contacts.static), STATIC, DYNAMIC).astype(np.int32),
-            np.asarray(contacts.delta_t, dtype=f64), np.asarray(contacts.normal_force, dtype=f64),
-            np.asarray(contacts.tangential_force, dtype=f64), np.asarray(contacts.overlap, dtype=f64))
+            np.ascontiguousarray(contacts.delta_t, dtype=f64), np.ascontiguousarray(contacts.normal_force, dtype=f64),
+            np.ascontiguousarray(contacts.tangential_force, dtype=f64), np.ascontiguousarray(contacts.overlap, dtype=f64))
 
     @ti.kernel
     def _kernel_restore_contacts(self, added: ti.types.ndarray(), owner: ti.types.ndarray(), partner: ti.types.ndarray(),
