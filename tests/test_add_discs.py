@@ -62,17 +62,17 @@ def test_add_discs_and_restore_contacts_take_strided_and_fortran_ordered_arrays(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             sim.add_discs(layout(pos), r, velocities=layout(vel))
-            sim.advance(2000)
+            sim.advance(100)  # the discs that start in contact still touch
         gear = sim.discs.gear.to_numpy()[:120].copy()
         s = sim.snapshot()
-        assert len(s.contacts) > 5
+        assert len(s.contacts) > 40
         fresh = make_sim(config(), capacity=129)  # another pooled world than sim's
         fresh.add_discs(s.position, s.radius, velocities=s.velocity, masses=s.mass)
         fresh.restore_contacts(dataclasses.replace(s.contacts, **{
             f.name: take(getattr(s.contacts, f.name)) for f in dataclasses.fields(s.contacts)}))
         results.append((gear, fresh.snapshot().contacts.delta_t))
     assert np.array_equal(results[0][0], results[1][0]) and np.array_equal(results[0][1], results[1][1])
-    assert len(results[0][1]) > 2
+    assert len(results[0][1]) > 20
 
 
 def test_add_discs_takes_masses_and_the_configured_rule(make_sim):

@@ -12,7 +12,8 @@ Restoring all of it makes the continuation bit-identical to a run that was never
 
 File layout (numpy .npz, written atomically): "format" = "taichi-pile-checkpoint",
 "version" = 2 (since the contact records and neighbour lists are packed), "config_toml",
-"capacity", "structure" (JSON), "python_state" (JSON), and one array per field named "<part>.<attribute>", e.g. "discs.gear", "table.history", "sim._max_c".
+"capacity", "structure" (JSON), "python_state" (JSON), and one array per field named
+"<part>.<attribute>", e.g. "discs.gear", "table.history", "sim._max_c".
 Extra arrays (e.g. a deposition's own state) may be stored next to them under names that
 begin with "extra.".
 

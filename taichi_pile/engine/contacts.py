@@ -56,13 +56,17 @@ class ContactTable:
         self.normal_force = ti.field(ti.f64)
         self.tangential_force = ti.field(ti.f64)
         self.overlap = ti.field(ti.f64)
-        for f in (self.partner, self.mode, self.history, self.rolling, self.normal_force,
-                  self.tangential_force, self.overlap):
+        for f in self._columns():
             ti.root.dense(ti.ij, shape).place(f)
         self.count = ti.field(ti.i32, shape=(2, self.capacity))
         self.start = ti.field(ti.i32, shape=(2, self.capacity))  # disc i's first slot in the pool
         self.parity = ti.field(ti.i32, shape=())  # the buffer holding the current records
         self.record = ti.field(ti.i32, shape=())  # 1: write the forces and overlap too
+
+    def _columns(self) -> tuple:
+        """The fields of a record, each shaped (2 buffers, pool)."""
+        return (self.partner, self.mode, self.history, self.rolling, self.normal_force,
+                self.tangential_force, self.overlap)
 
     @ti.func
     def slot(self, buf, i, q):
@@ -89,6 +93,12 @@ class ContactTable:
         if i > first:
             start = self.start[buf, i - 1] + self.count[buf, i - 1]
         self.start[buf, i] = start
+
+    @ti.func
+    def copy(self, src, s, dst, k):
+        """Copy the record in slot s of buffer src, every column, to slot k of buffer dst."""
+        for f in ti.static(self._columns()):
+            f[dst, k] = f[src, s]
 
     @ti.func
     def write(self, buf, i, q, j, mode, delta_t, vt, damping, has_spring, rolling, fn, ft, overlap):

@@ -318,15 +318,7 @@ class Simulation:
         for i in range(n):
             t.begin(b, i, 0)
             for q in range(t.count[p, i]):
-                s = t.slot(p, i, q)
-                k = t.slot(b, i, q)
-                t.partner[b, k] = t.partner[p, s]
-                t.mode[b, k] = t.mode[p, s]
-                t.history[b, k] = t.history[p, s]
-                t.rolling[b, k] = t.rolling[p, s]
-                t.normal_force[b, k] = t.normal_force[p, s]
-                t.tangential_force[b, k] = t.tangential_force[p, s]
-                t.overlap[b, k] = t.overlap[p, s]
+                t.copy(p, t.slot(p, i, q), b, t.slot(b, i, q))
             t.count[b, i] = t.count[p, i] + added[i]  # the room the next disc's records start after
         for i in range(n):
             t.count[b, i] -= added[i]
