@@ -427,7 +427,8 @@ class Numerics:
     nearest, engine/grid.py). max_neighbours / max_contacts: per-disc capacity of
     the neighbour list and of the contact-history table (a full one raises, never drops).
     kernel_mode: "serial" runs many steps in one kernel launch (deterministic, best for small
-    systems on the CPU); "parallel" launches a kernel of parallel loops a step; "auto"
+    systems on the CPU; from 128 discs on, its two lanes run on two CPU threads when there are
+    two, with the same numbers as on one); "parallel" launches a kernel of parallel loops a step; "auto"
     picks serial up to `parallel_above` discs on the CPU and parallel otherwise (and always
     parallel on a GPU). On a 2-core CPU the two break even at about 50,000 discs of a dense
     bed (`taichi-pile bench`), hence the default; many-core machines may want it lower.

@@ -288,22 +288,25 @@ def settled_block(sim, n, steps=60000):
 def test_records_and_lists_are_packed_disc_after_disc(make_sim, mode):
     """The contact records and the neighbour lists are packed (contacts.py, grid.py): each
     disc's follow the previous disc's, from the first disc of each block (the serial kernel's
-    records: of the whole world) at first * capacity-per-disc, and every record and entry is
-    the one the snapshot and the brute force give."""
+    records: of each of its two lanes) at first * capacity-per-disc, and every record and entry
+    is the one the snapshot and the brute force give."""
     sim = make_sim(config(numerics=dict(kernel_mode=mode)), capacity=256)
     s = settled_block(sim, 200, steps=20000)
     n, t, g = sim.n_discs, sim.table, sim.grid
     p = t.parity[None]
     count, start = t.count.to_numpy()[p, :n], t.start.to_numpy()[p, :n]
     assert count.sum() == len(s.contacts.i) > 50
-    # discs packed one after the other: the serial kernel's records all together, else by block
-    records = n if mode == "serial" else g.block_size_for(n)
+    # discs packed one after the other: the serial kernel's records by lane, else by block
+    split = int(sim.lanes.split[None])
+    assert mode == "parallel" or 0.2 * n < split < 0.8 * n
     lists = g.block_size_for(n)
+    records = (lambda i: 0 if i < split else split) if mode == "serial" else (lambda i: i // lists * lists)
     assert n // lists >= 8  # several blocks (half lists: regions) of lists
-    for size, st, cnt, room in ((records, start, count, t.max_contacts),
-                                (lists, g.list_start.to_numpy()[:n], g.n_neighbours.to_numpy()[:n], g.max_neighbours)):
+    for first_of, st, cnt, room in (
+            (records, start, count, t.max_contacts),
+            (lambda i: i // lists * lists, g.list_start.to_numpy()[:n], g.n_neighbours.to_numpy()[:n], g.max_neighbours)):
         for i in range(n):
-            block_first = i // size * size
+            block_first = first_of(i)
             want = block_first * room if i == block_first else st[i - 1] + cnt[i - 1]
             assert st[i] == want, (i, mode)
     partner = t.partner.to_numpy()[p]
@@ -416,6 +419,28 @@ def test_reruns_are_bit_identical_on_a_dense_bed(make_sim, mode):
         for name in ("position", "velocity", "force"):
             assert np.array_equal(getattr(runs[0], name), getattr(other, name)), name
         assert np.array_equal(runs[0].contacts.delta_t, other.contacts.delta_t)
+
+
+def test_the_serial_kernels_lanes_give_the_same_state_on_one_thread_and_on_two(make_sim, monkeypatch):
+    """The serial kernel cuts every phase into two lanes (engine/lanes.py), which one thread runs
+    in turn or two threads side by side: a falling, settling block of 200 discs between a
+    fixed and a moving wall comes out the same to the last bit either way, rebuilds and all."""
+    from taichi_pile.engine import simulation
+
+    runs = []
+    for two in (False, True):
+        monkeypatch.setattr(simulation.Simulation, "_two_lanes", lambda self, two=two: two)
+        sim = make_sim(config(), capacity=256)
+        sim.add_wall((-0.06, 0.0), (-0.06, 1.0))
+        sim.add_wall((1.48, 0.0), (1.48, 1.0), velocity=(-0.3, 0.0))  # pushes the block from 0.2 s on
+        runs.append((settled_block(sim, 200, steps=30000), sim.neighbour_builds, int(sim.lanes.split[None])))
+    (one, builds_one, split_one), (two, builds_two, split_two) = runs
+    assert builds_one == builds_two > 10 and split_one == split_two
+    assert len(one.contacts) > 100 and np.count_nonzero(one.contacts.j <= -2) > 0  # the walls are met
+    for name in ("position", "velocity", "omega", "force"):
+        assert np.array_equal(getattr(one, name), getattr(two, name)), name
+    for name in ("i", "j", "normal_force", "tangential_force", "delta_t", "static"):
+        assert np.array_equal(getattr(one.contacts, name), getattr(two.contacts, name)), name
 
 
 def test_serial_and_parallel_kernels_agree(make_sim):

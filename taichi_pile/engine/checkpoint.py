@@ -11,7 +11,7 @@ warning was given), the configuration as TOML text, the capacity and the kernel 
 Restoring all of it makes the continuation bit-identical to a run that was never saved.
 
 File layout (numpy .npz, written atomically): "format" = "taichi-pile-checkpoint",
-"version" = 2 (since the contact records and neighbour lists are packed), "config_toml",
+"version" = 3 (since the force sums have a row per lane of the serial kernel), "config_toml",
 "capacity", "structure" (JSON), "python_state" (JSON), and one array per field named
 "<part>.<attribute>", e.g. "discs.gear", "table.history", "sim._max_c".
 Extra arrays (e.g. a deposition's own state) may be stored next to them under names that
@@ -39,7 +39,9 @@ from .field_pack import FieldPack
 from ..io.snapshot import RunError
 
 FORMAT = "taichi-pile-checkpoint"
-VERSION = 2  # 1: records and lists in fixed slots a disc; 2: packed (contacts.py, grid.py)
+# 1: records and lists in fixed slots a disc; 2: packed (contacts.py, grid.py); 3: the force
+# sums a row per lane and the lanes' split (lanes.py)
+VERSION = 3
 # the Simulation's state that lives in Python attributes, not in fields
 PYTHON_STATE = ("_steps", "_warned_c")
 EXTRA = "extra."
@@ -52,7 +54,8 @@ class CheckpointError(RunError):
 def _parts(sim) -> dict[str, Any]:
     """The objects whose Taichi fields make up a Simulation's state, by the prefix of their names."""
     return {"sim": sim, "discs": sim.discs, "grid": sim.grid, "table": sim.table,
-            "materials": sim.materials, "forces": sim.forces, "errors": sim.errors, "walls": sim.walls}
+            "materials": sim.materials, "forces": sim.forces, "errors": sim.errors, "walls": sim.walls,
+            "lanes": sim.lanes}
 
 
 def _fields(sim) -> dict[str, Field]:

@@ -273,16 +273,17 @@ class ContactForces:
         return f, f_t, ti.cast(mode == STATIC, ti.i32), damping[1], damping[0], torque_r, slope_r
 
     @ti.func
-    def evaluate(self, i, discs: ti.template(), grid: ti.template(), walls: ti.template(), table: ti.template(),
-                 errors: ti.template(), dt):
+    def evaluate(self, i, first, row, discs: ti.template(), grid: ti.template(), walls: ti.template(),
+                 table: ti.template(), errors: ti.template(), dt):
         """Forces of disc i's contacts at the predicted state (the floor, the walls, the
-        discs, in that order); writes i's new records. walls: the WallSet, or NO_WALLS
-        (walls.py) in a world without any."""
+        discs, in that order); writes i's new records. first: the first disc of i's block
+        (parallel lists) or lane (lanes.py), whose records start the part of the pool that
+        i's are packed into; row: the row of the force sums that i's pairs add to (its lane's;
+        0 with blocks). walls: the WallSet, or NO_WALLS (walls.py) in a world without any.
+        Every sum is a plain load and store: this thread alone writes these rows (an augmented
+        assignment would be an atomic one inside a parallel loop)."""
         old = table.parity[None]
         new = 1 - old
-        first = 0  # the first disc of i's block (the whole range without blocks), and of its records
-        if ti.static(self.blocks):
-            first = grid.block_of(i, discs.n[None]) * grid.block_size(discs.n[None])
         table.begin(new, i, first)
         x_i = discs.position(i)
         v_i = discs.velocity(i, dt)
@@ -382,21 +383,14 @@ class ContactForces:
                     tau_i += ti.select(owns, torque_r, -torque_r)
                     rate_i += slope_r / discs.inertia[i]
                 n_static_i += static
-                if ti.static(not self.blocks):  # half lists: j's share
-                    discs.force[j] -= f
-                    if ti.static(self.rotation):
-                        discs.torque[j] += -r_b * f_t - torque_r
-                        discs.stability_rate[j] += slope_r / discs.inertia[j]
-                    discs.stability_rate[j] += static * self._stability_rate(gamma_t, gamma_n, m_b)
-                    discs.n_static[j] += static
-                elif local:  # j is of i's block, whose thread alone writes it: plain stores
-                    discs.force[j] = discs.force[j] - f
+                if local:  # j's share (half lists: always; blocks: j of i's block)
+                    discs.force[row, j] = discs.force[row, j] - f
                     rate_j = static * self._stability_rate(gamma_t, gamma_n, m_b)
                     if ti.static(self.rotation):
-                        discs.torque[j] = discs.torque[j] + (-r_b * f_t - torque_r)
+                        discs.torque[row, j] = discs.torque[row, j] + (-r_b * f_t - torque_r)
                         rate_j += slope_r / discs.inertia[j]
-                    discs.stability_rate[j] = discs.stability_rate[j] + rate_j
-                    discs.n_static[j] = discs.n_static[j] + static
+                    discs.stability_rate[row, j] = discs.stability_rate[row, j] + rate_j
+                    discs.n_static[row, j] = discs.n_static[row, j] + static
                 deepest = ti.max(deepest, reach - dist)
                 deepest_ratio = ti.max(deepest_ratio, (reach - dist) / ti.min(r_a, r_b))
         if slot > table.max_contacts:
@@ -407,12 +401,11 @@ class ContactForces:
             ti.atomic_max(self.max_overlap[None], deepest)
         if deepest_ratio > self.max_overlap_ratio[None]:
             ti.atomic_max(self.max_overlap_ratio[None], deepest_ratio)
-        # with blocks, the plain stores of one thread (an augmented assignment would be atomic)
-        discs.force[i] = discs.force[i] + f_i
+        discs.force[row, i] = discs.force[row, i] + f_i
         if ti.static(self.rotation):
-            discs.torque[i] = discs.torque[i] + tau_i
-        discs.stability_rate[i] = discs.stability_rate[i] + rate_i
-        discs.n_static[i] = discs.n_static[i] + n_static_i
+            discs.torque[row, i] = discs.torque[row, i] + tau_i
+        discs.stability_rate[row, i] = discs.stability_rate[row, i] + rate_i
+        discs.n_static[row, i] = discs.n_static[row, i] + n_static_i
 
     @ti.func
     def _stability_rate(self, gamma_t, gamma_n, m):

@@ -69,7 +69,7 @@ class Readback:
             disc[k, X], disc[k, Y], disc[k, R1X], disc[k, R1Y] = g[0, 0], g[0, 1], g[1, 0], g[1, 1]
             disc[k, PHI], disc[k, R1PHI] = d.gear_phi[k][0, 0], d.gear_phi[k][1, 0]
             disc[k, RADIUS], disc[k, MASS] = d.radius[k], d.mass[k]
-            disc[k, FX], disc[k, FY] = d.force[k][0], d.force[k][1]
+            disc[k, FX], disc[k, FY] = d.force[0, k][0], d.force[0, k][1]  # row 0: the total
             disc[k, FROZEN] = ti.cast(d.frozen[k], ti.f64)
             c = t.count[p, k]
             count[k] = c

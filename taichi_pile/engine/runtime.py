@@ -94,5 +94,12 @@ def current_arch() -> str | None:
     return _state["arch"]
 
 
+def cpu_threads() -> int:
+    """The threads of Taichi's CPU pool (ti.init's cpu_max_num_threads)."""
+    import taichi as ti
+
+    return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
+
+
 def precision() -> str | None:
     return _state["precision"]

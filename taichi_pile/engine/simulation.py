@@ -8,13 +8,14 @@ is the only place that knows the order of the phases of a time step:
 
 Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` time steps inside
 one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
-600 discs a few us; half neighbour lists, each pair once); "parallel" launches one kernel a step
+600 discs a few us; half neighbour lists, each pair once), every phase cut into two lanes that
+two CPU threads run side by side, with the same numbers as one thread (lanes.py); "parallel" launches one kernel a step
 (two with a rebuild) whose phases are parallel loops (large systems, GPUs); its force phase
 runs blocks of consecutive discs, a thread a block, with the lists of grid.py: a pair within a
 block evaluated once for both discs, a pair across two blocks by each from its owner's side, so
 that no thread writes another's discs and no float atomics are needed. Both are deterministic.
 
-The module is long (about 640 lines) for one reason: a Taichi kernel is a method of the
+The module is long (about 860 lines) for one reason: a Taichi kernel is a method of the
 data-oriented object that owns the fields it touches, so the kernels that add discs, step,
 and read back live with the Simulation that owns every field. The physics is in forces.py and
 laws.py, the neighbour search in grid.py, the walls in walls.py, the error messages in errors.py.
@@ -27,6 +28,7 @@ import warnings
 import numpy as np
 import taichi as ti
 
+from .. import processes
 from ..config import Config, warn_worst_case
 from ..io.snapshot import Contacts, Snapshot
 from ..laws import C_REFUSE, C_WARN
@@ -37,6 +39,7 @@ from .errors import (ERR_NON_FINITE, ERR_STABILITY, CapacityError, ErrorRecord, 
 from .forces import DISC, FIRST_WALL_MATERIAL, FLOOR, N_MATERIALS, ContactForces, Materials
 from .grid import NeighbourGrid
 from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predict
+from .lanes import LANES, PAD, Lanes
 from .placement import DiscPlacement, disc_arrays
 from .readback import Readback
 from .state import DiscState
@@ -85,6 +88,9 @@ class Simulation:
         self._clock = ti.field(ti.i64, shape=())  # the kernels' copy of the step count
         self.materials = Materials()
         self.forces = ContactForces(self.materials, cfg.rotation, blocks=parallel)
+        # the serial kernel's lanes (lanes.py); the parallel kernel's sums use row 0 alone
+        self.lanes = Lanes()
+        self._rows = 1 if parallel else LANES
         self._dt = ti.field(ti.f64, shape=())
         self._gravity = ti.Vector.field(2, ti.f64, shape=())
         self._coef = ti.field(ti.f64, shape=5)
@@ -339,31 +345,53 @@ class Simulation:
 
     @ti.func
     def _phase_predict(self, n, walls: ti.template()):
-        self._move_walls(walls)
-        for i in range(n):
-            self._predict_disc(i)
+        if ti.static(self.grid.blocks):
+            self._move_walls(walls, self.grid.rebuild_requested)
+            for i in range(n):
+                if self._predict_disc(i):
+                    self.grid.rebuild_requested[None] = 1
+        else:
+            for lane in range(LANES):
+                self._predict_lane(lane, n, walls)
 
     @ti.func
-    def _move_walls(self, walls: ti.template()):
-        """The walls to the time of the predicted state (a moving one may request a rebuild)."""
+    def _predict_lane(self, lane, n, walls: ti.template()):
+        """Lane `lane`'s discs predicted (lane 0 also moves the walls); its rebuild request.
+        Lane 0's includes one made before the launch (add_discs, a checkpoint): lane 0 alone
+        builds, and so alone clears it."""
+        moved = 0
+        if lane == 0:
+            moved = self.grid.rebuild_requested[None]
+            self.lanes.wall_request[None] = 0
+            self._move_walls(walls, self.lanes.wall_request)
+        lo, hi = self.lanes.discs(lane, n)
+        for i in range(lo, hi):
+            if self._predict_disc(i):
+                moved = 1
+        self.lanes.request[lane] = moved
+
+    @ti.func
+    def _move_walls(self, walls: ti.template(), request: ti.template()):
+        """The walls to the time of the predicted state (a moving one may set `request`)."""
         half_skin2 = 0.25 * self.grid.skin[None] ** 2
-        walls.move(ti.cast(self._clock[None] + 1, ti.f64) * self._dt[None], half_skin2, self.grid.rebuild_requested)
+        walls.move(ti.cast(self._clock[None] + 1, ti.f64) * self._dt[None], half_skin2, request)
 
     @ti.func
     def _predict_disc(self, i):
+        """Disc i predicted; whether it moved its margin since the last build (a rebuild)."""
         # this step's force sums start here, saving the force phase a pass over the discs
-        self.discs.force[i] = ti.Vector([0.0, 0.0])
-        self.discs.torque[i] = 0.0
-        self.discs.stability_rate[i] = 0.0
-        self.discs.n_static[i] = 0
+        for row in ti.static(range(self._rows)):
+            self.discs.force[row, i] = ti.Vector([0.0, 0.0])
+            self.discs.torque[row, i] = 0.0
+            self.discs.stability_rate[row, i] = 0.0
+            self.discs.n_static[row, i] = 0
         g = gear_predict(self.discs.gear[i])
         self.discs.gear[i] = g
         self.grid.wrap(i, self.discs)  # periodic x: back into [0, L)
         if ti.static(self.rotation):
             self.discs.gear_phi[i] = gear_predict(self.discs.gear_phi[i])
         moved = self.discs.position(i) - self.discs.x_build[i]
-        if moved.dot(moved) > self.grid.margin2[i]:  # skin/2, or more for a disc far from all others
-            self.grid.rebuild_requested[None] = 1
+        return moved.dot(moved) > self.grid.margin2[i]  # skin/2, or more for a disc far from all others
 
     @ti.func
     def _phase_forces(self, n, walls: ti.template()):
@@ -375,20 +403,52 @@ class Simulation:
                 if k % spread == 0:
                     b = k // spread
                     for i in range(b * size, ti.min(b * size + size, n)):
-                        self.forces.evaluate(i, self.discs, self.grid, walls, self.table, self.errors, dt)
+                        self.forces.evaluate(i, b * size, 0, self.discs, self.grid, walls, self.table,
+                                             self.errors, dt)
         else:
-            for i in range(n):
-                self.forces.evaluate(i, self.discs, self.grid, walls, self.table, self.errors, dt)
+            for lane in range(LANES):
+                self._forces_lane(lane, n, walls)
+
+    @ti.func
+    def _forces_lane(self, lane, n, walls: ti.template()):
+        """The pairs and records of lane `lane`'s owners, into its row of the sums."""
+        dt = self._dt[None]
+        lo, hi = self.lanes.owners(lane, n)
+        for i in range(lo, hi):
+            self.forces.evaluate(i, lo, lane, self.discs, self.grid, walls, self.table, self.errors, dt)
 
     @ti.func
     def _phase_correct(self, n):
+        for lane in range(LANES):
+            self._correct_lane(lane, n)
+
+    @ti.func
+    def _correct_lane(self, lane, n):
+        """Lane `lane`'s discs corrected, each with the sum of the lanes' rows."""
         dt = self._dt[None]
         c = ti.Vector([self._coef[0], self._coef[1], self._coef[2], self._coef[3], self._coef[4]])
         g = self._gravity[None]
-        for i in range(n):
+        lo, hi = self.lanes.discs(lane, n)
+        for i in range(lo, hi):
+            self._add_rows(i)
             if self.discs.frozen[i]:  # glued: stays where it is, at rest
                 continue
             self._correct_disc(i, dt, c, g)
+
+    @ti.func
+    def _add_rows(self, i):
+        """Disc i's force sums of all lanes, added in lane order into row 0."""
+        d = self.discs
+        f, tau, rate, n_static = d.force[0, i], d.torque[0, i], d.stability_rate[0, i], d.n_static[0, i]
+        for row in ti.static(range(1, LANES)):
+            f += d.force[row, i]
+            tau += d.torque[row, i]
+            rate += d.stability_rate[row, i]
+            n_static += d.n_static[row, i]
+        d.force[0, i] = f
+        d.torque[0, i] = tau
+        d.stability_rate[0, i] = rate
+        d.n_static[0, i] = n_static
 
     @ti.func
     def _phase_correct_predict(self, n, predict_next):
@@ -402,19 +462,20 @@ class Simulation:
             if not self.discs.frozen[i]:
                 self._correct_disc(i, dt, c, g)
             if predict_next:
-                self._predict_disc(i)
+                if self._predict_disc(i):
+                    self.grid.rebuild_requested[None] = 1
 
     @ti.func
     def _correct_disc(self, i, dt, c, g):
         half_dt2 = 0.5 * dt * dt
         m = self.discs.mass[i]
-        acc = g + self.discs.force[i] / m
+        acc = g + self.discs.force[0, i] / m
         self.discs.gear[i] = gear_correct(self.discs.gear[i], half_dt2 * acc, c)
         self.grid.wrap(i, self.discs)  # the corrector too may carry x past L: states stay in [0, L)
         if ti.static(self.rotation):
-            alpha = ti.Vector([self.discs.torque[i] / self.discs.inertia[i]])
+            alpha = ti.Vector([self.discs.torque[0, i] / self.discs.inertia[i]])
             self.discs.gear_phi[i] = gear_correct(self.discs.gear_phi[i], half_dt2 * alpha, c)
-        c_i = dt * self.discs.stability_rate[i]
+        c_i = dt * self.discs.stability_rate[0, i]
         if c_i > self._max_c[None]:
             old = ti.atomic_max(self._max_c[None], c_i)
             if c_i > old:
@@ -428,9 +489,15 @@ class Simulation:
     @ti.func
     def _phase_build(self, n, walls: ti.template()):
         """The neighbour and wall lists, when a rebuild is requested (grid.build clears it)."""
+        if ti.static(not self.grid.blocks):
+            if self.lanes.requested():
+                self.grid.rebuild_requested[None] = 1
         requested = self.grid.rebuild_requested[None]
         self.grid.build(n, self.discs)
         walls.build(n, requested, self.discs, self.grid.skin[None], self.grid.margin2)
+        if ti.static(not self.grid.blocks):
+            if requested:  # the lanes' share of the new lists
+                self.lanes.balance(n, self.grid.n_neighbours)
 
     @ti.func
     def _step(self, n, walls: ti.template()):
@@ -453,6 +520,51 @@ class Simulation:
                 break
         return done
 
+    @ti.kernel
+    def _kernel_steps_lanes(self, steps: ti.i32, walls: ti.template()) -> ti.i32:
+        """_kernel_steps_serial on two threads: each runs one lane (lanes.py) of every phase
+        of every step, and the two meet between phases; the same numbers."""
+        self.lanes.arrived[PAD] = 0
+        for k in range(LANES * SPREAD):  # the runtime gives each thread SPREAD iterations
+            if k % SPREAD == 0:
+                self._run_lane(k // SPREAD, steps, walls)
+        return self.lanes.done[None]
+
+    @ti.func
+    def _run_lane(self, lane, steps, walls: ti.template()):
+        """`steps` steps of one lane: _step's phases, a meeting after each, and one after the
+        build when one was requested. Both lanes read the requests and the error code between
+        the same two meetings, before either can write them again, so both take the same branch
+        and stop at the same step."""
+        n = self.discs.n[None]
+        meetings = 0
+        done = 0
+        while done < steps:
+            if lane == 0:
+                self.table.record[None] = ti.cast(done + 1 == steps, ti.i32)
+            self._predict_lane(lane, n, walls)
+            meetings += 1
+            self.lanes.meet(meetings)
+            if self.lanes.requested():
+                if lane == 0:
+                    self._phase_build(n, walls)
+                meetings += 1
+                self.lanes.meet(meetings)
+            self._forces_lane(lane, n, walls)
+            meetings += 1
+            self.lanes.meet(meetings)
+            self._correct_lane(lane, n)
+            if lane == 0:
+                self._clock[None] += 1
+                self.table.parity[None] = 1 - self.table.parity[None]
+            meetings += 1
+            self.lanes.meet(meetings)
+            done += 1
+            if self.errors.code[None] != 0:
+                break
+        if lane == 0:
+            self.lanes.done[None] = done
+
     # the parallel mode's step: one kernel (forces, correction, the next prediction), and the
     # rebuild kernel only when the prediction requested one (advance): a parallel loop costs
     # some 20-30 us to start on the CPU even with nothing to do, and the grid's build is a
@@ -471,7 +583,7 @@ class Simulation:
         self._clock[None] += 1
         self.table.parity[None] = 1 - self.table.parity[None]
         if predict_next:
-            self._move_walls(walls)
+            self._move_walls(walls, self.grid.rebuild_requested)
         return self.grid.rebuild_requested[None]
 
     @ti.kernel
@@ -495,10 +607,11 @@ class Simulation:
             return
         walls = self._kernel_walls()
         if self.kernel_mode == "serial":
+            kernel = self._kernel_steps_lanes if self._two_lanes() else self._kernel_steps_serial
             done = 0
             while done < steps:  # chunks keep the i32 step count and each launch bounded
                 chunk = min(steps - done, 1 << 20)
-                k = int(self._kernel_steps_serial(chunk, walls))
+                k = int(kernel(chunk, walls))
                 done += k
                 self._steps += k
                 if k < chunk:  # stopped by an error in its last step, whose forces were not recorded
@@ -523,6 +636,12 @@ class Simulation:
                 if (k + 1) % check_every == 0 and self.errors.code[None] != 0:
                     break
         self._check()
+
+    def _two_lanes(self) -> bool:
+        """Whether the serial kernel's lanes run on two threads (lanes.py): on the CPU, with two
+        threads in Taichi's pool and two CPUs for this process, from LANES_FROM discs on."""
+        return (self.arch == "cpu" and self.n_discs >= LANES_FROM and runtime.cpu_threads() >= LANES
+                and processes.usable_cpus() >= LANES)
 
     @ti.kernel
     def _kernel_forget_forces(self):
@@ -569,7 +688,7 @@ class Simulation:
                 )
             return
         self.errors.clear()
-        n_static = int(self.discs.n_static[disc]) if 0 <= disc < self.capacity else 0
+        n_static = int(self.discs.n_static[0, disc]) if 0 <= disc < self.capacity else 0
         raise kernel_error(code, disc, value, where=f"at t = {self.time:.5f} s (step {self._steps})",
                            n_static=n_static, dt=self.dt, rotation=self.rotation,
                            max_neighbours=self.grid.max_neighbours, max_contacts=self.table.max_contacts)
@@ -699,6 +818,9 @@ BLOCK_MIN = 1024
 # loop_config says: a loop of 64 iterations runs on one thread. So the block loop spreads each
 # block over SPREAD iterations, the first of which runs it, and threads take blocks one by one.
 SPREAD = 512
+# The serial kernel's lanes run on two threads from this many discs on (below, one thread
+# runs both in turn: two lanes' work is then too short for the meetings between phases).
+LANES_FROM = 128
 
 
 def _blocks(arch: str, capacity: int) -> tuple[int, int]:

@@ -9,10 +9,16 @@ so index k names the same disc for the whole run and in every snapshot.
 
 Gear state (MODEL.md section 5): gear[k] is a 5 x 2 matrix whose row q holds the scaled
 derivative r_q = dt^q / q! d^q x / dt^q; gear_phi[k] is the same 5 x 1 for the angle.
+
+The force sums (force, torque, stability_rate, n_static) have a row per lane of the serial
+kernel (engine/lanes.py): each lane adds its pairs' shares into its own row, the corrector adds
+the rows and leaves the total in row 0, which is what everything else reads.
 """
 
 
 import taichi as ti
+
+from .lanes import LANES
 
 
 # the mass the contact laws use for a glued disc: reduced_mass(m, INFINITE_MASS) is m to the
@@ -30,7 +36,7 @@ class DiscState:
         self.radius = ti.field(f64)
         self.mass = ti.field(f64)
         self.inertia = ti.field(f64)
-        self.force = ti.Vector.field(2, f64)  # total contact force of the last evaluation
+        self.force = ti.Vector.field(2, f64)  # contact force of the last evaluation ([0, k]: the total)
         self.torque = ti.field(f64)
         self.stability_rate = ti.field(f64)  # C_i / dt: sum over static contacts of gamma / m (section 6)
         self.n_static = ti.field(i32)
@@ -39,10 +45,11 @@ class DiscState:
         # mass (contact_mass = INFINITE_MASS), like a wall; everyone else's contact_mass is mass
         self.frozen = ti.field(i32)
         self.contact_mass = ti.field(f64)
-        for f in (self.gear, self.gear_phi, self.radius, self.mass, self.inertia, self.force,
-                  self.torque, self.stability_rate, self.n_static, self.x_build, self.frozen,
-                  self.contact_mass):
+        for f in (self.gear, self.gear_phi, self.radius, self.mass, self.inertia, self.x_build,
+                  self.frozen, self.contact_mass):
             ti.root.dense(ti.i, self.capacity).place(f)
+        for f in (self.force, self.torque, self.stability_rate, self.n_static):  # a row a lane
+            ti.root.dense(ti.ij, (LANES, self.capacity)).place(f)
         self.count = 0  # live discs: the one count, kept on the host (read on every event)
         self.n = ti.field(i32, shape=())  # the kernels' copy of count, written with it
 

@@ -1,0 +1,86 @@
+"""The serial kernel's lanes: each phase's work cut in two, so that two CPU threads can share
+one many-steps launch and give the same numbers as one thread.
+
+A step of a few hundred discs takes microseconds and a Taichi parallel loop some 20-30 us to
+start, so the serial kernel runs many steps in one launch. Within it, every phase is cut into
+LANES = 2 lanes, always, whoever runs them:
+- predict and correct: lane 0 the discs [0, n/2), lane 1 the discs [n/2, n);
+- forces (half lists, disc i owning its pairs (i, j > i)): lane 0 the pairs of the discs
+  [0, split), lane 1 those of [split, n), `split` giving both about the same number of list
+  entries (set by `balance` after each build: a low index has more partners above it);
+- each lane adds its pairs' shares, both i's and j's, to its own row of the force sums
+  (state.py), and the corrector adds the rows in lane order; each lane writes its owners'
+  contact records from its first owner's slot of the pool on (contacts.py).
+No lane writes what the other writes or reads in the same phase, so the sums, and with them the
+trajectory, are the same whether one thread runs the lanes in turn or two run them side by side.
+
+On two threads the lanes are the two tasks of one parallel loop in one launch, and meet at a
+barrier between phases (`meet`): a counter each lane increments, then watches. It spins (some
+0.2 us a meeting on this 2-core machine), since a sleeping wait would cost a wake-up each
+time, so it needs both lanes running at once: Simulation.advance uses two threads only on the
+CPU, where Taichi's pool has two threads and this process may run on two CPUs.
+"""
+
+import taichi as ti
+
+LANES = 2
+# The meeting counter is element PAD of a field of 3 PAD: a cache line of its own. A waiting
+# lane increments it over and over; a line shared with the scalars every disc reads (the
+# deepest overlap so far, the floor's flag...) would be taken from the working lane each time,
+# which made two lanes on the settled paper pile no faster than one.
+PAD = 16
+
+
+@ti.data_oriented
+class Lanes:
+    def __init__(self):
+        self.arrived = ti.field(ti.i32, shape=3 * PAD)  # [PAD]: meetings x lanes so far in this launch
+        # rebuild requests of this step: each lane's discs (one that moved its margin), the walls
+        # (one that moved skin/2); read by both lanes after a meeting, cleared after the next
+        self.request = ti.field(ti.i32, shape=LANES)
+        self.wall_request = ti.field(ti.i32, shape=())
+        self.split = ti.field(ti.i32, shape=())  # the first owner of lane 1's pairs
+        self.done = ti.field(ti.i32, shape=())  # steps done by the last launch
+
+    @ti.func
+    def meet(self, meetings):
+        """Wait until both lanes have arrived here `meetings` times in this launch (arrived is
+        cleared when the launch starts). An atomic read each turn: a plain one could be hoisted."""
+        ti.atomic_add(self.arrived[PAD], 1)
+        while ti.atomic_add(self.arrived[PAD], 0) < LANES * meetings:
+            pass
+
+    @ti.func
+    def discs(self, lane, n):
+        """The discs [lo, hi) that `lane` predicts and corrects."""
+        half = n // 2
+        return ti.select(lane == 0, 0, half), ti.select(lane == 0, half, n)
+
+    @ti.func
+    def owners(self, lane, n):
+        """The discs [lo, hi) whose pairs and records `lane` evaluates."""
+        split = ti.min(self.split[None], n)
+        return ti.select(lane == 0, 0, split), ti.select(lane == 0, split, n)
+
+    @ti.func
+    def requested(self):
+        """Whether a disc or a wall requested a rebuild in this step's prediction."""
+        return self.request[0] + self.request[1] + self.wall_request[None] > 0
+
+    @ti.func
+    def balance(self, n, counts: ti.template()):
+        """split: the first disc from which the discs' weights (1 + list entries) make up the
+        second half of the total. Serial loops, also at a kernel's top level."""
+        total = 0
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            total += 1 + counts[i]
+        split = n
+        below = 0
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            if 2 * below >= total:
+                split = i
+                break
+            below += 1 + counts[i]
+        self.split[None] = split
