@@ -310,7 +310,9 @@ def test_records_and_lists_are_packed_disc_after_disc(make_sim, mode):
             want = block_first * room if i == block_first else st[i - 1] + cnt[i - 1]
             assert st[i] == want, (i, mode)
     partner = t.partner.to_numpy()[p]
-    got = {(i, int(partner[start[i] + q])) for i in range(n) for q in range(count[i])}
+    ids = sim.discs.id_of.to_numpy()[:n]  # the records hold slots (engine/order.py)
+    named = lambda a, b: (int(ids[a]), int(b)) if b < 0 else tuple(sorted((int(ids[a]), int(ids[b]))))
+    got = {named(i, partner[start[i] + q]) for i in range(n) for q in range(count[i])}
     assert got == set(zip(s.contacts.i.tolist(), s.contacts.j.tolist()))
     sim.rebuild_neighbours()
     pairs = set(map(tuple, sim.neighbour_pairs().tolist()))
@@ -441,6 +443,42 @@ def test_the_serial_kernels_lanes_give_the_same_state_on_one_thread_and_on_two(m
         assert np.array_equal(getattr(one, name), getattr(two, name)), name
     for name in ("i", "j", "normal_force", "tangential_force", "delta_t", "static"):
         assert np.array_equal(getattr(one.contacts, name), getattr(two.contacts, name)), name
+
+
+@pytest.mark.parametrize("rolling", ["none", "elastic-plastic"])
+def test_discs_renumbered_in_space_keep_their_ids_and_their_motion(make_sim, rolling):
+    """The serial kernel renumbers the discs by grid cell every few builds (engine/order.py).
+    A block of 1,000 discs added in an order unrelated to space, renumbered at every build,
+    falls and settles as one never renumbered does (to round-off: the order of the sums), and
+    its snapshot still lists disc k as the k-th added, with contacts named by id, i < j."""
+    from taichi_pile.experiments.bench import settling_block
+
+    x, y, r = settling_block(1000)  # lanes.LANES_FROM discs: the least that is renumbered
+    order = np.random.default_rng(3).permutation(1000)
+    cfg = config(rotation=rolling != "none", material=dict(rolling=rolling, mu_r=0.1))
+    runs = []
+    for every in (0, 1):  # never; at every build
+        sim = make_sim(cfg, capacity=1024)
+        sim.order.every[None] = every
+        sim.add_discs(np.c_[x, y][order], r[order])
+        sim.advance(20000)
+        runs.append(sim.snapshot())
+        ids = sim.discs.id_of.to_numpy()[:1000]
+        assert np.array_equal(sim.discs.slot_of.to_numpy()[:1000][ids], np.arange(1000))
+        sim.order.every[None] = 4
+    plain, renumbered = runs
+    assert not np.array_equal(ids, np.arange(1000))  # the last world was renumbered
+    assert np.array_equal(renumbered.radius, r[order])  # disc k is the k-th added
+    assert np.abs(plain.position - renumbered.position).max() < 1e-9
+    assert np.abs(plain.omega - renumbered.omega).max() < 1e-6
+    c = renumbered.contacts
+    assert len(c) > 50 and np.all((c.j < 0) | (c.i < c.j))
+    pairs = {(i, j) for i, j in zip(c.i.tolist(), c.j.tolist()) if j >= 0}
+    assert pairs == brute_force_pairs(renumbered.position, renumbered.radius, 0.0)
+    key = lambda c: np.lexsort((c.j, c.i))
+    for name in ("i", "j", "static"):
+        assert np.array_equal(getattr(plain.contacts, name)[key(plain.contacts)], getattr(c, name)[key(c)]), name
+    assert np.abs(plain.contacts.delta_t[key(plain.contacts)] - c.delta_t[key(c)]).max() < 1e-9
 
 
 def test_serial_and_parallel_kernels_agree(make_sim):

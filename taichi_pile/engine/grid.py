@@ -179,7 +179,7 @@ class NeighbourGrid:
             if _finite(discs.position(i)):
                 cxy = ti.Vector([ti.cast(ti.floor(rel[0]), ti.i32), ti.cast(ti.floor(rel[1]), ti.i32)])
                 if ti.static(self.periodic):
-                    cxy[0] = self._periodic_cell(discs.position(i)[0])
+                    cxy[0] = self.periodic_column(discs.position(i)[0])
             self.cell_xy[i] = cxy
             b = self._bucket_of(cxy[0], cxy[1])
             self.bucket[i] = b
@@ -331,7 +331,7 @@ class NeighbourGrid:
         return ti.min(edge_x, edge_y) - r - self.r_max[None]
 
     @ti.func
-    def _periodic_cell(self, x):
+    def periodic_column(self, x):
         """The column of a disc at x, in [0, nx): the column of its image in [0, L)."""
         nx = self.nx[None]
         c = ti.cast(ti.floor(self.wrapped_x(x) / (self.period[None] / nx)), ti.i32)

@@ -24,6 +24,12 @@ CPU, where Taichi's pool has two threads and this process may run on two CPUs.
 import taichi as ti
 
 LANES = 2
+# The lanes run on two threads from this many discs on, and from this many the discs are
+# renumbered in space for them (order.py). Below, one thread runs both in turn: two lanes'
+# work is then too short for the meetings between phases (about 1 us a step), and the paper's
+# deposition (600 discs, with its frame writer taking a CPU from time to time) ran slower on
+# two threads than on one (docs/ARCHITECTURE.md).
+LANES_FROM = 1_000
 # The meeting counter is element PAD of a field of 3 PAD: a cache line of its own. A waiting
 # lane increments it over and over; a line shared with the scalars every disc reads (the
 # deepest overlap so far, the floor's flag...) would be taken from the working lane each time,

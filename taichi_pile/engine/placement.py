@@ -107,7 +107,7 @@ class DiscPlacement:
         ratio = float(self.deepest[None])
         if ratio > DEEP_OVERLAP:
             warnings.warn(
-                f"disc {int(self.deepest_disc[None])} is added overlapping another disc or the "
+                f"disc {int(self.discs.id_of[self.deepest_disc[None]])} is added overlapping another disc or the "
                 f"floor by {100 * ratio:.0f}% of the smaller radius: the contact starts with a "
                 f"large repulsive force", RuntimeWarning, stacklevel=3)
 
@@ -121,6 +121,8 @@ class DiscPlacement:
         for k in range(count):
             i = start + k
             d.radius[i] = radius[k]
+            d.id_of[i] = i  # a disc is added at the slot of its id (order.py)
+            d.slot_of[i] = i
             d.mass[i] = mass[k]
             d.frozen[i] = frozen[k]
             d.contact_mass[i] = INFINITE_MASS if frozen[k] else mass[k]

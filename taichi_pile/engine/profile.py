@@ -24,7 +24,7 @@ class PhaseProfiler:
         """Advance 1 + `steps` steps: one untimed (the kernels compile at their first call),
         then `steps` timed; seconds per phase, and the neighbour rebuilds among them."""
         sim = self.sim
-        phases = dict(zip(PHASES, (sim._phase_predict, sim._phase_build, sim._phase_forces, sim._phase_correct)))
+        phases = dict(zip(PHASES, (sim._phase_predict, sim._phase_rebuild, sim._phase_forces, sim._phase_correct)))
         sim.table.record[None] = int(steps == 0)
         # the untimed step runs every phase, so that all compile here (a build with no
         # request runs loops of no trips)

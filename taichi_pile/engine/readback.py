@@ -48,9 +48,16 @@ class Readback:
         owner = np.repeat(np.arange(n, dtype=np.int32), count)
         slot = np.concatenate([np.arange(c, dtype=np.int64) for c in count]) if n else np.zeros(0, np.int64)
         f, i = rec_f[owner, slot], rec_i[owner, slot]
+        partner = i[:, PARTNER].copy()
+        # a record belongs to the disc of the smaller slot; a snapshot names the smaller id
+        # first, as it always did (both sides read the same: see order.py)
+        swap = (partner >= 0) & (partner < owner)
+        owner, partner = np.where(swap, partner, owner), np.where(swap, owner, partner)
+        order = np.argsort(owner, kind="stable")
+        f, i, owner, partner = f[order], i[order], owner[order], partner[order]
         contacts = {
-            "i": owner,
-            "j": i[:, PARTNER].copy(),
+            "i": owner.astype(np.int32),
+            "j": partner,
             "normal_force": f[:, FN].copy(),
             "tangential_force": f[:, FT].copy(),
             "overlap": f[:, OVERLAP].copy(),
@@ -64,20 +71,22 @@ class Readback:
                      rec_f: ti.types.ndarray(), rec_i: ti.types.ndarray()):
         d, t = self.discs, self.table
         p = t.parity[None]
-        for k in range(n):
-            g = d.gear[k]
+        for s in range(n):  # slot s holds disc id_of[s] (order.py): row k of the arrays
+            k = d.id_of[s]
+            g = d.gear[s]
             disc[k, X], disc[k, Y], disc[k, R1X], disc[k, R1Y] = g[0, 0], g[0, 1], g[1, 0], g[1, 1]
-            disc[k, PHI], disc[k, R1PHI] = d.gear_phi[k][0, 0], d.gear_phi[k][1, 0]
-            disc[k, RADIUS], disc[k, MASS] = d.radius[k], d.mass[k]
-            disc[k, FX], disc[k, FY] = d.force[0, k][0], d.force[0, k][1]  # row 0: the total
-            disc[k, FROZEN] = ti.cast(d.frozen[k], ti.f64)
-            c = t.count[p, k]
+            disc[k, PHI], disc[k, R1PHI] = d.gear_phi[s][0, 0], d.gear_phi[s][1, 0]
+            disc[k, RADIUS], disc[k, MASS] = d.radius[s], d.mass[s]
+            disc[k, FX], disc[k, FY] = d.force[0, s][0], d.force[0, s][1]  # row 0: the total
+            disc[k, FROZEN] = ti.cast(d.frozen[s], ti.f64)
+            c = t.count[p, s]
             count[k] = c
             for q in range(c):
-                s = t.slot(p, k, q)
-                rec_f[k, q, FN] = t.normal_force[p, s]
-                rec_f[k, q, FT] = t.tangential_force[p, s]
-                rec_f[k, q, OVERLAP] = t.overlap[p, s]
-                rec_f[k, q, DELTA_T] = t.history[p, s][0]
-                rec_i[k, q, PARTNER] = t.partner[p, s]
-                rec_i[k, q, MODE] = ti.cast(t.mode[p, s], ti.i32)
+                r = t.slot(p, s, q)
+                rec_f[k, q, FN] = t.normal_force[p, r]
+                rec_f[k, q, FT] = t.tangential_force[p, r]
+                rec_f[k, q, OVERLAP] = t.overlap[p, r]
+                rec_f[k, q, DELTA_T] = t.history[p, r][0]
+                j = t.partner[p, r]
+                rec_i[k, q, PARTNER] = ti.select(j >= 0, d.id_of[ti.max(j, 0)], j)
+                rec_i[k, q, MODE] = ti.cast(t.mode[p, r], ti.i32)

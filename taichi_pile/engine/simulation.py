@@ -39,7 +39,8 @@ from .errors import (ERR_NON_FINITE, ERR_STABILITY, CapacityError, ErrorRecord, 
 from .forces import DISC, FIRST_WALL_MATERIAL, FLOOR, N_MATERIALS, ContactForces, Materials
 from .grid import NeighbourGrid
 from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predict
-from .lanes import LANES, PAD, Lanes
+from .lanes import LANES, LANES_FROM, PAD, Lanes
+from .order import DiscOrder
 from .placement import DiscPlacement, disc_arrays
 from .readback import Readback
 from .state import DiscState
@@ -90,6 +91,7 @@ class Simulation:
         self.forces = ContactForces(self.materials, cfg.rotation, blocks=parallel)
         # the serial kernel's lanes (lanes.py); the parallel kernel's sums use row 0 alone
         self.lanes = Lanes()
+        self.order = None if parallel else DiscOrder(self.capacity, cfg.rotation)  # the lanes' renumbering
         self._rows = 1 if parallel else LANES
         self._dt = ti.field(ti.f64, shape=())
         self._gravity = ti.Vector.field(2, ti.f64, shape=())
@@ -290,20 +292,30 @@ class Simulation:
         static springs go on loaded. What a snapshot does not store starts at 0: the
         previous-step v_t (it only feeds the sign-reversal test of a dynamic contact at the
         first step) and the elastic-plastic rolling spring."""
-        i = np.ascontiguousarray(contacts.i, dtype=np.int32)  # the kernel takes C-ordered arrays
+        i = np.asarray(contacts.i, dtype=np.int32)
         if len(i) == 0:
             return
-        if i.min() < 0 or i.max() >= self.n_discs:
-            raise ValueError(f"contacts: owners must be discs of this world (0..{self.n_discs - 1})")
-        added = np.bincount(i, minlength=self.n_discs).astype(np.int32)
-        live = self.table.count.to_numpy()[int(self.table.parity[None]), :self.n_discs]
+        n = self.n_discs
+        if i.min() < 0 or i.max() >= n:
+            raise ValueError(f"contacts: owners must be discs of this world (0..{n - 1})")
+        # ids to slots (order.py); a record belongs to the disc of the smaller slot, and reads
+        # the same from either side (but for the rolling spring, which a snapshot does not hold)
+        j = np.asarray(contacts.j, dtype=np.int32)
+        slot_of = self.discs.slot_of.to_numpy()[:n]
+        slot_i = slot_of[i]
+        slot_j = np.where((j >= 0) & (j < n), slot_of[np.clip(j, 0, n - 1)], j)
+        swap = (slot_j >= 0) & (slot_j < slot_i)
+        i = np.ascontiguousarray(np.where(swap, slot_j, slot_i), dtype=np.int32)  # the kernel takes C order
+        j = np.ascontiguousarray(np.where(swap, slot_i, slot_j), dtype=np.int32)
+        added = np.bincount(i, minlength=n).astype(np.int32)
+        live = self.table.count.to_numpy()[int(self.table.parity[None]), :n]
         if (added + live).max() > self.table.max_contacts:
             k = int((added + live).argmax())
-            raise CapacityError(f"contacts: disc {k} would have {int(added[k] + live[k])} records ({int(added[k])} "
+            raise CapacityError(f"contacts: disc {int(self.discs.id_of[k])} would have {int(added[k] + live[k])} records ({int(added[k])} "
                                 f"given, {int(live[k])} live), more than numerics.max_contacts = {self.table.max_contacts}")
         f64 = np.float64
         self._kernel_restore_contacts(
-            added, i, np.ascontiguousarray(contacts.j, dtype=np.int32),
+            added, i, j,
             np.where(np.asarray(contacts.static), STATIC, DYNAMIC).astype(np.int32),
             np.ascontiguousarray(contacts.delta_t, dtype=f64), np.ascontiguousarray(contacts.normal_force, dtype=f64),
             np.ascontiguousarray(contacts.tangential_force, dtype=f64), np.ascontiguousarray(contacts.overlap, dtype=f64))
@@ -479,12 +491,21 @@ class Simulation:
         if c_i > self._max_c[None]:
             old = ti.atomic_max(self._max_c[None], c_i)
             if c_i > old:
-                self._max_c_disc[None] = i
+                self._max_c_disc[None] = self.discs.id_of[i]
         if c_i > C_REFUSE:  # every disc above the limit stops the run, not only a new maximum
             self.errors.record(ERR_STABILITY, i, c_i)
         x = self.discs.position(i)
         if not (ti.abs(x[0]) < 1e30 and ti.abs(x[1]) < 1e30):  # NaN or runaway: every step
             self.errors.record(ERR_NON_FINITE, i, x[1])
+
+    @ti.func
+    def _phase_rebuild(self, n, walls: ti.template()):
+        """The step's build: in the serial kernel every REORDER_EVERY-th renumbers the discs in
+        space first (order.py: the lanes then share few pairs)."""
+        if ti.static(not self.grid.blocks):
+            if (self.lanes.requested() or self.grid.rebuild_requested[None]) and self.order.due(n, self.grid):
+                self.order.apply(n, self.discs, self.grid, self.table)
+        self._phase_build(n, walls)
 
     @ti.func
     def _phase_build(self, n, walls: ti.template()):
@@ -502,7 +523,7 @@ class Simulation:
     @ti.func
     def _step(self, n, walls: ti.template()):
         self._phase_predict(n, walls)
-        self._phase_build(n, walls)
+        self._phase_rebuild(n, walls)
         self._phase_forces(n, walls)
         self._phase_correct(n)
         self._clock[None] += 1
@@ -547,7 +568,7 @@ class Simulation:
             self.lanes.meet(meetings)
             if self.lanes.requested():
                 if lane == 0:
-                    self._phase_build(n, walls)
+                    self._phase_rebuild(n, walls)
                 meetings += 1
                 self.lanes.meet(meetings)
             self._forces_lane(lane, n, walls)
@@ -670,8 +691,10 @@ class Simulation:
             self._check()
 
     def neighbour_pairs(self) -> np.ndarray:
-        """The (i, j) pairs, i < j, of the current neighbour lists."""
-        return self.grid.pairs(self.n_discs)
+        """The (i, j) pairs of disc ids, i < j, of the current neighbour lists."""
+        ids = self.discs.id_of.to_numpy()[:self.n_discs]
+        pairs = ids[self.grid.pairs(self.n_discs)].reshape(-1, 2)  # the lists hold slots (order.py)
+        return np.sort(pairs, axis=1)
 
     def _check(self) -> None:
         code, disc, value = self.errors.read()
@@ -688,7 +711,10 @@ class Simulation:
                 )
             return
         self.errors.clear()
-        n_static = int(self.discs.n_static[0, disc]) if 0 <= disc < self.capacity else 0
+        n_static = 0
+        if 0 <= disc < self.capacity:  # the kernels name a slot (order.py)
+            n_static = int(self.discs.n_static[0, disc])
+            disc = int(self.discs.id_of[disc])
         raise kernel_error(code, disc, value, where=f"at t = {self.time:.5f} s (step {self._steps})",
                            n_static=n_static, dt=self.dt, rotation=self.rotation,
                            max_neighbours=self.grid.max_neighbours, max_contacts=self.table.max_contacts)
@@ -736,7 +762,7 @@ class Simulation:
             d = self.grid.separation(ti.Vector([x, y]), self.discs.position(j))
             reach = r + self.discs.radius[j]
             if d.dot(d) < reach * reach:
-                ti.atomic_max(hit, j)
+                ti.atomic_max(hit, self.discs.id_of[j])
         return hit
 
     def kinetic_energy(self) -> float:
@@ -818,9 +844,6 @@ BLOCK_MIN = 1024
 # loop_config says: a loop of 64 iterations runs on one thread. So the block loop spreads each
 # block over SPREAD iterations, the first of which runs it, and threads take blocks one by one.
 SPREAD = 512
-# The serial kernel's lanes run on two threads from this many discs on (below, one thread
-# runs both in turn: two lanes' work is then too short for the meetings between phases).
-LANES_FROM = 128
 
 
 def _blocks(arch: str, capacity: int) -> tuple[int, int]:

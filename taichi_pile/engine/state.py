@@ -45,8 +45,12 @@ class DiscState:
         # mass (contact_mass = INFINITE_MASS), like a wall; everyone else's contact_mass is mass
         self.frozen = ti.field(i32)
         self.contact_mass = ti.field(f64)
+        # the serial kernel renumbers the discs in space (order.py): disc id k (the k-th added,
+        # what snapshots and errors name) is held at slot slot_of[k]; id_of[slot] is its id
+        self.id_of = ti.field(i32)
+        self.slot_of = ti.field(i32)
         for f in (self.gear, self.gear_phi, self.radius, self.mass, self.inertia, self.x_build,
-                  self.frozen, self.contact_mass):
+                  self.frozen, self.contact_mass, self.id_of, self.slot_of):
             ti.root.dense(ti.i, self.capacity).place(f)
         for f in (self.force, self.torque, self.stability_rate, self.n_static):  # a row a lane
             ti.root.dense(ti.ij, (LANES, self.capacity)).place(f)
