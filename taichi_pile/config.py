@@ -426,19 +426,20 @@ class Numerics:
     rebuilt when a disc has moved skin/2 (a disc far from all others: half its gap to the
     nearest, engine/grid.py). max_neighbours / max_contacts: per-disc capacity of
     the neighbour list and of the contact-history table (a full one raises, never drops).
-    kernel_mode: "serial" runs many steps in one kernel launch (deterministic, best for small
-    systems on the CPU; from 128 discs on, its two lanes run on two CPU threads when there are
-    two, with the same numbers as on one); "parallel" launches a kernel of parallel loops a step; "auto"
-    picks serial up to `parallel_above` discs on the CPU and parallel otherwise (and always
-    parallel on a GPU). On a 2-core CPU the two break even at about 50,000 discs of a dense
-    bed (`taichi-pile bench`), hence the default; many-core machines may want it lower.
+    kernel_mode: "serial" runs many steps in one kernel launch (deterministic; from 1,000
+    discs on, its two lanes run on two CPU threads where there are two, with the same numbers
+    as on one); "parallel" launches a kernel of parallel loops a step (all of the CPU's
+    threads, or a GPU); "auto" picks serial up to `parallel_above` discs on the CPU and
+    parallel otherwise (and always parallel on a GPU). On a 2-core CPU serial is the faster
+    on the dense bed up to 1,000,000 discs (`taichi-pile bench`), hence the default; a
+    machine with more cores may want it lower.
     """
 
     skin: float = 0.004
     max_neighbours: int = 48
     max_contacts: int = 16
     kernel_mode: str = "auto"
-    parallel_above: int = 50_000
+    parallel_above: int = 1_000_000
 
     def validate(self, prefix: str = "numerics") -> None:
         _positive(f"{prefix}.skin", self.skin)
@@ -453,8 +454,9 @@ class Numerics:
     def bytes_per_disc(self) -> int:
         """The engine's memory per disc of capacity (an upper estimate): the contact table
         (2 buffers x max_contacts slots of 53 bytes), the neighbour list (4 bytes an entry),
-        the grid's cells (8 per disc, 8 bytes each) and the disc state (about 400 bytes)."""
-        return 2 * self.max_contacts * 53 + 4 * self.max_neighbours + 64 + 400
+        the grid's cells (8 per disc, 8 bytes each), the disc state (about 450 bytes) and the
+        scratch of its renumbering (engine/order.py, about 140 bytes)."""
+        return 2 * self.max_contacts * 53 + 4 * self.max_neighbours + 64 + 590
 
 
 # --------------------------------------------------------------------------------------------

@@ -658,6 +658,17 @@ class Simulation:
                     break
         self._check()
 
+    @property
+    def stepping_threads(self) -> int:
+        """The CPU threads advance() steps on now: two for the serial kernel's lanes from
+        lanes.LANES_FROM discs on (where the CPU allows), else one; the parallel kernel's
+        all of Taichi's pool (0 on a GPU)."""
+        if self.arch != "cpu":
+            return 0
+        if self.kernel_mode == "serial":
+            return LANES if self._two_lanes() else 1
+        return runtime.cpu_threads()
+
     def _two_lanes(self) -> bool:
         """Whether the serial kernel's lanes run on two threads (lanes.py): on the CPU, with two
         threads in Taichi's pool and two CPUs for this process, from LANES_FROM discs on."""

@@ -76,8 +76,8 @@ def measure_bed(n: int, mode: str, steps: int, profile: bool = False) -> dict:
     sim.advance(steps)
     sim.kinetic_energy()  # a read-back synchronises
     wall = time.perf_counter() - t0
-    row = {"n": n, "mode": mode, "contacts_per_disc": contacts / n, "build_s": build, "steps": steps,
-           "wall_s": wall, "rate": n * steps / wall}
+    row = {"n": n, "mode": mode, "threads": sim.stepping_threads, "contacts_per_disc": contacts / n,
+           "build_s": build, "steps": steps, "wall_s": wall, "rate": n * steps / wall}
     if profile:
         p = sim.profile(max(10, steps // 4))
         row["profile"] = p
@@ -96,7 +96,8 @@ def measure_free_flight(n: int, mode: str, steps: int) -> dict:
     sim.advance(steps)
     sim.kinetic_energy()
     wall = time.perf_counter() - t0
-    return {"n": n, "mode": mode, "contacts_per_disc": sim.contact_count() / n, "build_s": math.nan,
+    return {"n": n, "mode": mode, "threads": sim.stepping_threads,
+            "contacts_per_disc": sim.contact_count() / n, "build_s": math.nan,
             "steps": steps, "wall_s": wall, "rate": n * steps / wall}
 
 
@@ -173,12 +174,12 @@ def run(args: argparse.Namespace) -> int:
     for n in sizes:
         for mode in modes:
             r = measure_bed(n, mode, STEPS.get(n, max(10, int(2e7 / n))), profile=args.profile)
-            _print_row(r, threads if mode == "parallel" else "1")
+            _print_row(r, str(r["threads"]))
             if args.profile:
                 _print_profile(r)
     for mode in modes:
-        _print_row(measure_free_flight(10_000, mode, 2000), threads if mode == "parallel" else "1",
-                   label="free flight")
+        r = measure_free_flight(10_000, mode, 2000)
+        _print_row(r, str(r["threads"]), label="free flight")
     if args.paper:
         r = paper_run()
         print(f"\npaper run (600 polydisperse discs, 0.1 s interval, {r['steps']} steps, "
