@@ -298,7 +298,7 @@ def test_records_and_lists_are_packed_disc_after_disc(make_sim, mode):
     assert count.sum() == len(s.contacts.i) > 50
     # discs packed one after the other: the serial kernel's records by lane, else by block
     split = int(sim.lanes.split[None])
-    assert mode == "parallel" or 0.2 * n < split < 0.8 * n
+    assert mode == "parallel" or split == n  # 200 discs: lane 0's alone (engine/lanes.py)
     lists = g.block_size_for(n)
     records = (lambda i: 0 if i < split else split) if mode == "serial" else (lambda i: i // lists * lists)
     assert n // lists >= 8  # several blocks (half lists: regions) of lists
@@ -425,20 +425,20 @@ def test_reruns_are_bit_identical_on_a_dense_bed(make_sim, mode):
 
 def test_the_serial_kernels_lanes_give_the_same_state_on_one_thread_and_on_two(make_sim, monkeypatch):
     """The serial kernel cuts every phase into two lanes (engine/lanes.py), which one thread runs
-    in turn or two threads side by side: a falling, settling block of 200 discs between a
+    in turn or two threads side by side: a falling, settling block of 1,000 discs between a
     fixed and a moving wall comes out the same to the last bit either way, rebuilds and all."""
     from taichi_pile.engine import simulation
 
     runs = []
     for two in (False, True):
         monkeypatch.setattr(simulation.Simulation, "_two_lanes", lambda self, two=two: two)
-        sim = make_sim(config(), capacity=256)
+        sim = make_sim(config(), capacity=1024)
         sim.add_wall((-0.06, 0.0), (-0.06, 1.0))
-        sim.add_wall((1.48, 0.0), (1.48, 1.0), velocity=(-0.3, 0.0))  # pushes the block from 0.2 s on
-        runs.append((settled_block(sim, 200, steps=30000), sim.neighbour_builds, int(sim.lanes.split[None])))
+        sim.add_wall((3.3, 0.0), (3.3, 1.0), velocity=(-0.3, 0.0))  # pushes the block from 0.17 s on
+        runs.append((settled_block(sim, 1000, steps=30000), sim.neighbour_builds, int(sim.lanes.split[None])))
     (one, builds_one, split_one), (two, builds_two, split_two) = runs
-    assert builds_one == builds_two > 10 and split_one == split_two
-    assert len(one.contacts) > 100 and np.count_nonzero(one.contacts.j <= -2) > 0  # the walls are met
+    assert builds_one == builds_two > 10 and split_one == split_two and 300 < split_one < 700
+    assert len(one.contacts) > 200 and np.count_nonzero(one.contacts.j <= -2) > 0  # the walls are met
     for name in ("position", "velocity", "omega", "force"):
         assert np.array_equal(getattr(one, name), getattr(two, name)), name
     for name in ("i", "j", "normal_force", "tangential_force", "delta_t", "static"):

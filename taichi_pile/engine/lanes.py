@@ -2,8 +2,9 @@
 one many-steps launch and give the same numbers as one thread.
 
 A step of a few hundred discs takes microseconds and a Taichi parallel loop some 20-30 us to
-start, so the serial kernel runs many steps in one launch. Within it, every phase is cut into
-LANES = 2 lanes, always, whoever runs them:
+start, so the serial kernel runs many steps in one launch. Within it, in a world of LANES_FROM
+discs or more, every phase is cut into LANES = 2 lanes, whoever runs them (a smaller world is
+lane 0's alone):
 - predict and correct: lane 0 the discs [0, n/2), lane 1 the discs [n/2, n);
 - forces (half lists, disc i owning its pairs (i, j > i)): lane 0 the pairs of the discs
   [0, split), lane 1 those of [split, n), `split` giving both about the same number of list
@@ -15,9 +16,9 @@ No lane writes what the other writes or reads in the same phase, so the sums, an
 trajectory, are the same whether one thread runs the lanes in turn or two run them side by side.
 
 On two threads the lanes are the two tasks of one parallel loop in one launch, and meet at a
-barrier between phases (`meet`): a counter each lane increments, then watches. It spins (some
-0.2 us a meeting on this 2-core machine), since a sleeping wait would cost a wake-up each
-time, so it needs both lanes running at once: Simulation.advance uses two threads only on the
+barrier between phases (`meet`): a counter each lane increments, then watches. It spins (the
+three or four meetings of a step cost about 1 us on this 2-core machine), since a sleeping
+wait would cost a wake-up each time, so it needs both lanes running at once: Simulation.advance uses two threads only on the
 CPU, where Taichi's pool has two threads and this process may run on two CPUs.
 """
 
@@ -57,9 +58,15 @@ class Lanes:
             pass
 
     @ti.func
+    def split_in_two(self, n):
+        """Whether the work is cut in two: from LANES_FROM discs on. A smaller world is lane 0's
+        alone, with one row of sums, on one thread: two lanes' rows would cost it 10 % a step."""
+        return n >= LANES_FROM
+
+    @ti.func
     def discs(self, lane, n):
         """The discs [lo, hi) that `lane` predicts and corrects."""
-        half = n // 2
+        half = ti.select(self.split_in_two(n), n // 2, n)
         return ti.select(lane == 0, 0, half), ti.select(lane == 0, half, n)
 
     @ti.func
@@ -81,10 +88,10 @@ class Lanes:
         ti.loop_config(serialize=True)
         for i in range(n):
             total += 1 + counts[i]
-        split = n
+        split = n  # a world too small to split: lane 0's alone
         below = 0
         ti.loop_config(serialize=True)
-        for i in range(n):
+        for i in range(n * ti.cast(self.split_in_two(n), ti.i32)):
             if 2 * below >= total:
                 split = i
                 break

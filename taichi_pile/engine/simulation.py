@@ -89,10 +89,10 @@ class Simulation:
         self._clock = ti.field(ti.i64, shape=())  # the kernels' copy of the step count
         self.materials = Materials()
         self.forces = ContactForces(self.materials, cfg.rotation, blocks=parallel)
-        # the serial kernel's lanes (lanes.py); the parallel kernel's sums use row 0 alone
+        # the serial kernel's lanes (lanes.py), the renumbering for them (order.py); the
+        # parallel kernel's sums use row 0 alone
         self.lanes = Lanes()
-        self.order = None if parallel else DiscOrder(self.capacity, cfg.rotation)  # the lanes' renumbering
-        self._rows = 1 if parallel else LANES
+        self.order = None if parallel else DiscOrder(self.capacity, cfg.rotation)
         self._dt = ti.field(ti.f64, shape=())
         self._gravity = ti.Vector.field(2, ti.f64, shape=())
         self._coef = ti.field(ti.f64, shape=5)
@@ -377,9 +377,12 @@ class Simulation:
             self.lanes.wall_request[None] = 0
             self._move_walls(walls, self.lanes.wall_request)
         lo, hi = self.lanes.discs(lane, n)
+        two = self.lanes.split_in_two(n)
         for i in range(lo, hi):
             if self._predict_disc(i):
                 moved = 1
+            if two:  # lane 1's row of the sums (a smaller world has one lane)
+                self._clear_row(1, i)
         self.lanes.request[lane] = moved
 
     @ti.func
@@ -389,14 +392,17 @@ class Simulation:
         walls.move(ti.cast(self._clock[None] + 1, ti.f64) * self._dt[None], half_skin2, request)
 
     @ti.func
+    def _clear_row(self, row, i):
+        self.discs.force[row, i] = ti.Vector([0.0, 0.0])
+        self.discs.torque[row, i] = 0.0
+        self.discs.stability_rate[row, i] = 0.0
+        self.discs.n_static[row, i] = 0
+
+    @ti.func
     def _predict_disc(self, i):
         """Disc i predicted; whether it moved its margin since the last build (a rebuild)."""
         # this step's force sums start here, saving the force phase a pass over the discs
-        for row in ti.static(range(self._rows)):
-            self.discs.force[row, i] = ti.Vector([0.0, 0.0])
-            self.discs.torque[row, i] = 0.0
-            self.discs.stability_rate[row, i] = 0.0
-            self.discs.n_static[row, i] = 0
+        self._clear_row(0, i)
         g = gear_predict(self.discs.gear[i])
         self.discs.gear[i] = g
         self.grid.wrap(i, self.discs)  # periodic x: back into [0, L)
@@ -441,8 +447,10 @@ class Simulation:
         c = ti.Vector([self._coef[0], self._coef[1], self._coef[2], self._coef[3], self._coef[4]])
         g = self._gravity[None]
         lo, hi = self.lanes.discs(lane, n)
+        two = self.lanes.split_in_two(n)
         for i in range(lo, hi):
-            self._add_rows(i)
+            if two:
+                self._add_rows(i)
             if self.discs.frozen[i]:  # glued: stays where it is, at rest
                 continue
             self._correct_disc(i, dt, c, g)
