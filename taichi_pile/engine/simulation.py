@@ -8,8 +8,9 @@ is the only place that knows the order of the phases of a time step:
 
 Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` time steps inside
 one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
-600 discs a few us; half neighbour lists, each pair once), every phase cut into two lanes that
-two CPU threads run side by side, with the same numbers as one thread (lanes.py); "parallel" launches one kernel a step
+600 discs a few us; half neighbour lists, each pair once), from 1,000 discs on every phase cut
+into two lanes that two CPU threads run side by side, with the same numbers as one thread
+(lanes.py), the discs renumbered in space for them (order.py); "parallel" launches one kernel a step
 (two with a rebuild) whose phases are parallel loops (large systems, GPUs); its force phase
 runs blocks of consecutive discs, a thread a block, with the lists of grid.py: a pair within a
 block evaluated once for both discs, a pair across two blocks by each from its owner's side, so
