@@ -106,8 +106,9 @@ class DiscPlacement:
         self._kernel_initial_forces(start, a["velocities"], a["omegas"], self.params._kernel_walls())
         ratio = float(self.deepest[None])
         if ratio > DEEP_OVERLAP:
+            disc = int(self.discs.id_of[self.deepest_disc[None]])  # the kernels name a slot (order.py)
             warnings.warn(
-                f"disc {int(self.discs.id_of[self.deepest_disc[None]])} is added overlapping another disc or the "
+                f"disc {disc} is added overlapping another disc or the "
                 f"floor by {100 * ratio:.0f}% of the smaller radius: the contact starts with a "
                 f"large repulsive force", RuntimeWarning, stacklevel=3)
 

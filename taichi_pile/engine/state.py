@@ -4,8 +4,10 @@ Each quantity is its own field (structure of arrays across quantities); within t
 state a disc's 5 x 2 matrix is stored contiguously (an array of matrices), since the predictor
 and the corrector read and write all ten values of a disc at once.
 
-Disc k is the k-th disc added (its stable id and its drop order); discs are only ever appended,
-so index k names the same disc for the whole run and in every snapshot.
+Disc id k is the k-th disc added (its drop order); discs are only ever appended, so id k names
+the same disc for the whole run and in every snapshot. The fields hold it at slot slot_of[k]
+(id_of[slot] is the slot's id): a disc is added at the slot of its id, and the serial kernel
+renumbers the slots in space from 1,000 discs on (order.py).
 
 Gear state (MODEL.md section 5): gear[k] is a 5 x 2 matrix whose row q holds the scaled
 derivative r_q = dt^q / q! d^q x / dt^q; gear_phi[k] is the same 5 x 1 for the angle.
