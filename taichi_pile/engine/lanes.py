@@ -18,8 +18,9 @@ trajectory, are the same whether one thread runs the lanes in turn or two run th
 On two threads the lanes are the two tasks of one parallel loop in one launch, and meet at a
 barrier between phases (`meet`): a counter each lane increments, then watches. It spins (the
 three or four meetings of a step cost about 1 us on this 2-core machine), since a sleeping
-wait would cost a wake-up each time, so it needs both lanes running at once: Simulation.advance uses two threads only on the
-CPU, where Taichi's pool has two threads and this process may run on two CPUs.
+wait would cost a wake-up each time, so it needs both lanes running at once:
+Simulation.advance uses two threads only on the CPU, where Taichi's pool has two threads and
+this process may run on two CPUs.
 """
 
 import taichi as ti

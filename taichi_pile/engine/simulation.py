@@ -512,7 +512,8 @@ class Simulation:
         """The step's build: in the serial kernel every REORDER_EVERY-th renumbers the discs in
         space first (order.py: the lanes then share few pairs)."""
         if ti.static(not self.grid.blocks):
-            if (self.lanes.requested() or self.grid.rebuild_requested[None]) and self.order.due(n, self.grid):
+            # (lane 0's request holds one made before the step: _predict_lane)
+            if self.lanes.requested() and self.order.due(n, self.grid):
                 self.order.apply(n, self.discs, self.grid, self.table)
         self._phase_build(n, walls)
 
