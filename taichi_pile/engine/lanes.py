@@ -64,22 +64,26 @@ class Lanes:
         alone, with one row of sums, on one thread: two lanes' rows would cost it 10 % a step."""
         return n >= LANES_FROM
 
+    # `two` below: a compile-time bool, split_in_two(n) as the caller knows it (the serial
+    # kernel is compiled once for each); False: lane 0 has the whole world.
     @ti.func
-    def discs(self, lane, n):
+    def discs(self, lane, n, two: ti.template()):
         """The discs [lo, hi) that `lane` predicts and corrects."""
-        half = ti.select(self.split_in_two(n), n // 2, n)
+        half = n // 2 if ti.static(two) else n
         return ti.select(lane == 0, 0, half), ti.select(lane == 0, half, n)
 
     @ti.func
-    def owners(self, lane, n):
+    def owners(self, lane, n, two: ti.template()):
         """The discs [lo, hi) whose pairs and records `lane` evaluates."""
-        split = ti.min(self.split[None], n)
+        split = ti.min(self.split[None], n) if ti.static(two) else n
         return ti.select(lane == 0, 0, split), ti.select(lane == 0, split, n)
 
     @ti.func
-    def requested(self):
-        """Whether a disc or a wall requested a rebuild in this step's prediction."""
-        return self.request[0] + self.request[1] + self.wall_request[None] > 0
+    def requested(self, two: ti.template()):
+        """Whether a disc or a wall requested a rebuild in this step's prediction (lane 1's
+        request only when it ran)."""
+        lane_1 = self.request[1] if ti.static(two) else 0
+        return self.request[0] + lane_1 + self.wall_request[None] > 0
 
     @ti.func
     def balance(self, n, counts: ti.template()):

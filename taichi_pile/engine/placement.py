@@ -146,7 +146,7 @@ class DiscPlacement:
         d = self.discs
         n = d.n[None]
         self.grid.rebuild_requested[None] = 1
-        self.params._phase_build(n, walls)
+        self.params._phase_build(n, walls, True)  # (the build is requested: `two` does not matter)
         self.deepest[None] = 0.0
         for i in range(start, n):  # the floor first, then the walls, as in a force evaluation
             k = i - start

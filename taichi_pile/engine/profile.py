@@ -8,6 +8,8 @@ import time
 
 import taichi as ti
 
+from .lanes import LANES_FROM
+
 PHASES = ("predict", "rebuild", "forces", "correct")
 
 
@@ -29,8 +31,9 @@ class PhaseProfiler:
         # the untimed step runs every phase, so that all compile here (a build with no
         # request runs loops of no trips)
         walls = sim._kernel_walls()
+        two = self.serial and sim.n_discs >= LANES_FROM  # which serial kernel advance() runs
         for name, phase in phases.items():
-            self._kernel_phase(phase, walls, name != "correct")
+            self._kernel_phase(phase, walls, name != "correct", two)
         self._kernel_flip()
         sim._steps += 1
         seconds = dict.fromkeys(PHASES, 0.0)
@@ -41,7 +44,7 @@ class PhaseProfiler:
             for name, phase in phases.items():
                 t0 = time.perf_counter()
                 if self._runs(name):
-                    self._kernel_phase(phase, walls, name != "correct")
+                    self._kernel_phase(phase, walls, name != "correct", two)
                 if name == "correct":
                     self._kernel_flip()
                 ti.sync()
@@ -57,22 +60,25 @@ class PhaseProfiler:
         return name != "rebuild" or self.serial or bool(self.sim.grid.rebuild_requested[None])
 
     @ti.kernel
-    def _kernel_phase(self, phase: ti.template(), walls: ti.template(), meets_walls: ti.template()):
-        """One phase; meets_walls: it takes the walls (every phase but the corrector)."""
+    def _kernel_phase(self, phase: ti.template(), walls: ti.template(), meets_walls: ti.template(),
+                      two: ti.template()):
+        """One phase; meets_walls: it takes the walls (every phase but the corrector); two: the
+        world is cut in two lanes (Simulation._phase_predict)."""
         n = self.sim.discs.n[None]
         if ti.static(self.serial):  # as inside the many-steps kernel: every loop serial
             ti.loop_config(serialize=True)
             for _ in range(1):
-                self._run_phase(phase, n, walls, meets_walls)
+                self._run_phase(phase, n, walls, meets_walls, two)
         else:
-            self._run_phase(phase, n, walls, meets_walls)
+            self._run_phase(phase, n, walls, meets_walls, two)
 
     @ti.func
-    def _run_phase(self, phase: ti.template(), n, walls: ti.template(), meets_walls: ti.template()):
+    def _run_phase(self, phase: ti.template(), n, walls: ti.template(), meets_walls: ti.template(),
+                   two: ti.template()):
         if ti.static(meets_walls):
-            phase(n, walls)
+            phase(n, walls, two)
         else:
-            phase(n)
+            phase(n, two)
 
     @ti.kernel
     def _kernel_flip(self):

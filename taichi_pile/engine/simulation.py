@@ -356,19 +356,26 @@ class Simulation:
         NO_WALLS before (the walls' code is then not compiled in)."""
         return self.walls if self.walls.count else NO_WALLS
 
+    # The serial kernel's phases take `two` (a compile-time bool: the world is cut in two lanes,
+    # lanes.split_in_two). A smaller world's kernel then holds no second row of sums and no
+    # renumbering: the same numbers as lane 0 alone, and a kernel that compiles in about half
+    # the time (the paper's deposition never reaches LANES_FROM discs). The parallel kernel's
+    # phases ignore it.
     @ti.func
-    def _phase_predict(self, n, walls: ti.template()):
+    def _phase_predict(self, n, walls: ti.template(), two: ti.template()):
         if ti.static(self.grid.blocks):
             self._move_walls(walls, self.grid.rebuild_requested)
             for i in range(n):
                 if self._predict_disc(i):
                     self.grid.rebuild_requested[None] = 1
-        else:
+        elif ti.static(two):
             for lane in range(LANES):
-                self._predict_lane(lane, n, walls)
+                self._predict_lane(lane, n, walls, True)
+        else:
+            self._predict_lane(0, n, walls, False)
 
     @ti.func
-    def _predict_lane(self, lane, n, walls: ti.template()):
+    def _predict_lane(self, lane, n, walls: ti.template(), two: ti.template()):
         """Lane `lane`'s discs predicted (lane 0 also moves the walls); its rebuild request.
         Lane 0's includes one made before the launch (add_discs, a checkpoint): lane 0 alone
         builds, and so alone clears it."""
@@ -377,12 +384,11 @@ class Simulation:
             moved = self.grid.rebuild_requested[None]
             self.lanes.wall_request[None] = 0
             self._move_walls(walls, self.lanes.wall_request)
-        lo, hi = self.lanes.discs(lane, n)
-        two = self.lanes.split_in_two(n)
+        lo, hi = self.lanes.discs(lane, n, two)
         for i in range(lo, hi):
             if self._predict_disc(i):
                 moved = 1
-            if two:  # lane 1's row of the sums (a smaller world has one lane)
+            if ti.static(two):  # lane 1's row of the sums
                 self._clear_row(1, i)
         self.lanes.request[lane] = moved
 
@@ -413,7 +419,7 @@ class Simulation:
         return moved.dot(moved) > self.grid.margin2[i]  # skin/2, or more for a disc far from all others
 
     @ti.func
-    def _phase_forces(self, n, walls: ti.template()):
+    def _phase_forces(self, n, walls: ti.template(), two: ti.template()):
         dt = self._dt[None]  # the force sums were cleared by the predictor
         if ti.static(self.grid.blocks):  # a block of discs, in index order, by one thread
             size = self.grid.block_size(n)
@@ -424,33 +430,37 @@ class Simulation:
                     for i in range(b * size, ti.min(b * size + size, n)):
                         self.forces.evaluate(i, b * size, 0, self.discs, self.grid, walls, self.table,
                                              self.errors, dt)
-        else:
+        elif ti.static(two):
             for lane in range(LANES):
-                self._forces_lane(lane, n, walls)
+                self._forces_lane(lane, n, walls, True)
+        else:
+            self._forces_lane(0, n, walls, False)
 
     @ti.func
-    def _forces_lane(self, lane, n, walls: ti.template()):
+    def _forces_lane(self, lane, n, walls: ti.template(), two: ti.template()):
         """The pairs and records of lane `lane`'s owners, into its row of the sums."""
         dt = self._dt[None]
-        lo, hi = self.lanes.owners(lane, n)
+        lo, hi = self.lanes.owners(lane, n, two)
         for i in range(lo, hi):
             self.forces.evaluate(i, lo, lane, self.discs, self.grid, walls, self.table, self.errors, dt)
 
     @ti.func
-    def _phase_correct(self, n):
-        for lane in range(LANES):
-            self._correct_lane(lane, n)
+    def _phase_correct(self, n, two: ti.template()):
+        if ti.static(two):
+            for lane in range(LANES):
+                self._correct_lane(lane, n, True)
+        else:
+            self._correct_lane(0, n, False)
 
     @ti.func
-    def _correct_lane(self, lane, n):
+    def _correct_lane(self, lane, n, two: ti.template()):
         """Lane `lane`'s discs corrected, each with the sum of the lanes' rows."""
         dt = self._dt[None]
         c = ti.Vector([self._coef[0], self._coef[1], self._coef[2], self._coef[3], self._coef[4]])
         g = self._gravity[None]
-        lo, hi = self.lanes.discs(lane, n)
-        two = self.lanes.split_in_two(n)
+        lo, hi = self.lanes.discs(lane, n, two)
         for i in range(lo, hi):
-            if two:
+            if ti.static(two):
                 self._add_rows(i)
             if self.discs.frozen[i]:  # glued: stays where it is, at rest
                 continue
@@ -508,20 +518,20 @@ class Simulation:
             self.errors.record(ERR_NON_FINITE, i, x[1])
 
     @ti.func
-    def _phase_rebuild(self, n, walls: ti.template()):
-        """The step's build: in the serial kernel every REORDER_EVERY-th renumbers the discs in
-        space first (order.py: the lanes then share few pairs)."""
-        if ti.static(not self.grid.blocks):
+    def _phase_rebuild(self, n, walls: ti.template(), two: ti.template()):
+        """The step's build: in the serial kernel of a world cut in two, every REORDER_EVERY-th
+        renumbers the discs in space first (order.py: the lanes then share few pairs)."""
+        if ti.static(not self.grid.blocks and two):
             # (lane 0's request holds one made before the step: _predict_lane)
-            if self.lanes.requested() and self.order.due(n, self.grid):
+            if self.lanes.requested(True) and self.order.due(n, self.grid):
                 self.order.apply(n, self.discs, self.grid, self.table)
-        self._phase_build(n, walls)
+        self._phase_build(n, walls, two)
 
     @ti.func
-    def _phase_build(self, n, walls: ti.template()):
+    def _phase_build(self, n, walls: ti.template(), two: ti.template()):
         """The neighbour and wall lists, when a rebuild is requested (grid.build clears it)."""
         if ti.static(not self.grid.blocks):
-            if self.lanes.requested():
+            if self.lanes.requested(two):
                 self.grid.rebuild_requested[None] = 1
         requested = self.grid.rebuild_requested[None]
         self.grid.build(n, self.discs)
@@ -531,20 +541,22 @@ class Simulation:
                 self.lanes.balance(n, self.grid.n_neighbours)
 
     @ti.func
-    def _step(self, n, walls: ti.template()):
-        self._phase_predict(n, walls)
-        self._phase_rebuild(n, walls)
-        self._phase_forces(n, walls)
-        self._phase_correct(n)
+    def _step(self, n, walls: ti.template(), two: ti.template()):
+        self._phase_predict(n, walls, two)
+        self._phase_rebuild(n, walls, two)
+        self._phase_forces(n, walls, two)
+        self._phase_correct(n, two)
         self._clock[None] += 1
 
     @ti.kernel
-    def _kernel_steps_serial(self, steps: ti.i32, walls: ti.template()) -> ti.i32:
+    def _kernel_steps_serial(self, steps: ti.i32, walls: ti.template(), two: ti.template()) -> ti.i32:
+        """`steps` steps on one thread; two: the world has lanes.LANES_FROM discs or more
+        (advance tells; the lanes in turn)."""
         n = self.discs.n[None]
         done = 0
         while done < steps:
             self.table.record[None] = ti.cast(done + 1 == steps, ti.i32)  # the last step's forces, for snapshots
-            self._step(n, walls)
+            self._step(n, walls, two)
             self.table.parity[None] = 1 - self.table.parity[None]
             done += 1
             if self.errors.code[None] != 0:
@@ -573,18 +585,18 @@ class Simulation:
         while done < steps:
             if lane == 0:
                 self.table.record[None] = ti.cast(done + 1 == steps, ti.i32)
-            self._predict_lane(lane, n, walls)
+            self._predict_lane(lane, n, walls, True)
             meetings += 1
             self.lanes.meet(meetings)
-            if self.lanes.requested():
+            if self.lanes.requested(True):
                 if lane == 0:
-                    self._phase_rebuild(n, walls)
+                    self._phase_rebuild(n, walls, True)
                 meetings += 1
                 self.lanes.meet(meetings)
-            self._forces_lane(lane, n, walls)
+            self._forces_lane(lane, n, walls, True)
             meetings += 1
             self.lanes.meet(meetings)
-            self._correct_lane(lane, n)
+            self._correct_lane(lane, n, True)
             if lane == 0:
                 self._clock[None] += 1
                 self.table.parity[None] = 1 - self.table.parity[None]
@@ -602,14 +614,14 @@ class Simulation:
     # dozen of them. Both return the rebuild request, which saves a read of the flag a step.
     @ti.kernel
     def _kernel_predict_parallel(self, walls: ti.template()) -> ti.i32:
-        self._phase_predict(self.discs.n[None], walls)
+        self._phase_predict(self.discs.n[None], walls, False)
         return self.grid.rebuild_requested[None]
 
     @ti.kernel
     def _kernel_step_parallel(self, record: ti.i32, predict_next: ti.i32, walls: ti.template()) -> ti.i32:
         n = self.discs.n[None]
         self.table.record[None] = record
-        self._phase_forces(n, walls)
+        self._phase_forces(n, walls, False)
         self._phase_correct_predict(n, predict_next)
         self._clock[None] += 1
         self.table.parity[None] = 1 - self.table.parity[None]
@@ -620,7 +632,7 @@ class Simulation:
     @ti.kernel
     def _kernel_rebuild(self, walls: ti.template()):
         self.grid.rebuild_requested[None] = 1
-        self._phase_build(self.discs.n[None], walls)
+        self._phase_build(self.discs.n[None], walls, False)
 
     # ---- stepping ----------------------------------------------------------------------------
     def advance(self, steps: int) -> None:
@@ -638,11 +650,17 @@ class Simulation:
             return
         walls = self._kernel_walls()
         if self.kernel_mode == "serial":
-            kernel = self._kernel_steps_lanes if self._two_lanes() else self._kernel_steps_serial
+            if self._two_lanes():
+                def kernel(chunk):
+                    return self._kernel_steps_lanes(chunk, walls)
+            else:
+                two = self.n_discs >= LANES_FROM
+                def kernel(chunk):
+                    return self._kernel_steps_serial(chunk, walls, two)
             done = 0
             while done < steps:  # chunks keep the i32 step count and each launch bounded
                 chunk = min(steps - done, 1 << 20)
-                k = int(kernel(chunk, walls))
+                k = int(kernel(chunk))
                 done += k
                 self._steps += k
                 if k < chunk:  # stopped by an error in its last step, whose forces were not recorded
