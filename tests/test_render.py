@@ -4,6 +4,7 @@ Every test reuses the one compiled kernel (it takes numpy arrays, so image and d
 not recompile it). The camera is built by hand: 800 px/m, so a 0.05 m disc is 40 px wide.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -235,6 +236,33 @@ def test_overlays_draw_text_and_scale_bar():
     atlas, cw, ch = overlays.glyph_atlas(12)
     assert atlas[ord(" ") - 32].max() == 0 and atlas[ord("8") - 32].max() > 0.9
     assert overlays._nice_length(0.37) == 0.2 and overlays._nice_length(7.0) == 5
+
+
+def test_the_backdrop_is_the_same_in_tiles_with_and_without_discs():
+    """The kernel draws the backdrop of the tiles that discs touch, fill_backdrop that of the
+    others: the same colour in every pixel of a row, the row the floor's edge crosses too."""
+    cam = Camera(x0=-0.2, y0=-0.025, x1=0.2, y1=0.20037, width=320, height=180)
+    floor_y = float(cam.to_pixels([(0.0, 0.0)])[1][0])
+    edge = int(floor_y)
+    assert 0.2 < floor_y - edge < 0.8  # a row half sky, half floor
+    snap = make_snapshot([(-0.15, 0.004)], [0.004])  # a small disc on the floor, at the left
+    img = tp.render(snap, view=dataclasses.replace(view(), camera=cam), overlays=False,
+                    outline=False, colour_by="fixed", colour=RED)
+    (cx,), (cy,) = cam.to_pixels(snap.position)
+    r = 0.004 * SCALE
+    tile = raster.TILE
+    rows = range(int(cy - r - 1) // tile * tile, (int(cy + r + 1) // tile + 1) * tile)
+    cols = range(int(cx - r - 1) // tile * tile, (int(cx + r + 1) // tile + 1) * tile)
+    assert edge in rows
+    checked = 0
+    for row in rows:
+        for col in cols:
+            if math.hypot(col + 0.5 - cx, row + 0.5 - cy) > r + 1:  # not covered by the disc
+                assert np.array_equal(img[row, col], img[row, -1]), (row, col)  # far right: no disc
+                checked += 1
+    assert checked > 100
+    assert not np.array_equal(img[edge, -1], img[edge - 1, -1])
+    assert not np.array_equal(img[edge, -1], img[edge + 1, -1])
 
 
 def test_tile_binning_matches_brute_force():

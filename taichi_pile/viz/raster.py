@@ -3,7 +3,10 @@ one Taichi kernel.
 
 Discs and segments are first binned into TILE x TILE pixel screen tiles on the host (numpy,
 vectorised); each pixel then loops over the few items of its own tile only, so the cost is
-about (pixels + covered tiles), not pixels x discs. Items are composited in index order, so
+about (pixels + covered tiles), not pixels x discs. A tile that no item touches shows the
+backdrop alone, which depends on the row only: the whole image is first filled with it by
+copying rows (numpy), and the kernel draws only the tiles that items touch. In a movie frame
+most tiles are sky, and the kernel's byte-wise stores cost more than the row copies. Items are composited in index order, so
 a frame is deterministic with any number of threads. Edges are anti-aliased analytically
 (coverage = clamp(r - d + 1/2, 0, 1) with d the distance from the pixel centre).
 
@@ -145,6 +148,29 @@ def _for_kernel(a: np.ndarray) -> np.ndarray:
     return a if len(a) else np.zeros((1, *a.shape[1:]), np.float32)
 
 
+def backdrop_rows(height: int, backdrop: Backdrop) -> np.ndarray:
+    """The backdrop's colour of each pixel row, (height, 3) uint8: the sky, the floor below
+    floor_y and the row that the floor's edge crosses blended by its coverage, computed with
+    the kernel's float32 operations in the kernel's order."""
+    f32 = np.float32
+    bg, floor = np.asarray(backdrop.background, f32), np.asarray(backdrop.floor, f32)
+    below = np.clip(np.arange(height, dtype=f32) + f32(1.0) - f32(backdrop.floor_y), f32(0.0), f32(1.0))
+    c = bg + (floor - bg) * below[:, None]
+    return (np.clip(c, f32(0.0), f32(255.0)) + f32(0.5)).astype(np.uint8)
+
+
+def fill_backdrop(img: np.ndarray, backdrop: Backdrop) -> None:
+    """Fill img ((H, W, 3) uint8, C-contiguous) with the backdrop: runs of rows of one colour
+    (the sky, the floor) as one broadcast copy of a row each, since a broadcast of 3-byte pixels
+    is ten times slower than copying whole rows."""
+    height, width = img.shape[:2]
+    rows = backdrop_rows(height, backdrop)
+    flat = img.reshape(height, width * 3)
+    change = np.flatnonzero(np.any(rows[1:] != rows[:-1], axis=1)) + 1
+    for lo, hi in zip(np.r_[0, change], np.r_[change, height]):
+        flat[lo:hi] = np.tile(rows[lo], width)
+
+
 def rasterise(img: np.ndarray, discs: DiscRows, segments: SegmentRows, backdrop: Backdrop) -> None:
     """Draw into img ((H, W, 3) uint8, C-contiguous) the backdrop, then the discs in index
     order, then the segments in index order, each over what is drawn before it."""
@@ -153,8 +179,12 @@ def rasterise(img: np.ndarray, discs: DiscRows, segments: SegmentRows, backdrop:
     disc_start, disc_items = bin_tiles(cx - r - 1, cy - r - 1, cx + r + 1, cy + r + 1, width, height)
     seg_start, seg_items = bin_tiles(segments.box_lo[:, 0], segments.box_lo[:, 1],
                                      segments.box_hi[:, 0], segments.box_hi[:, 1], width, height)
+    fill_backdrop(img, backdrop)
+    busy = np.flatnonzero((np.diff(disc_start) > 0) | (np.diff(seg_start) > 0)).astype(np.int32)
+    if len(busy) == 0:
+        return
     b = backdrop
-    _draw(img, _for_kernel(discs.centre), _for_kernel(discs.radius), _for_kernel(discs.fill),
+    _draw(img, busy, _for_kernel(discs.centre), _for_kernel(discs.radius), _for_kernel(discs.fill),
           _for_kernel(discs.angle), disc_start, disc_items,
           _for_kernel(segments.start), _for_kernel(segments.along), _for_kernel(segments.inv_length2),
           _for_kernel(segments.half_width), _for_kernel(segments.colour), _for_kernel(segments.box_lo),
@@ -186,6 +216,7 @@ def segment_distance(px, py, ax, ay, bx, by):
 
 @ti.kernel
 def _draw(img: ti.types.ndarray(dtype=ti.u8, ndim=3),
+          busy: ti.types.ndarray(dtype=ti.i32, ndim=1),
           disc_centre: ti.types.ndarray(dtype=_vec2, ndim=1),
           disc_radius: ti.types.ndarray(dtype=ti.f32, ndim=1),
           disc_fill: ti.types.ndarray(dtype=_vec3, ndim=1),
@@ -203,9 +234,11 @@ def _draw(img: ti.types.ndarray(dtype=ti.u8, ndim=3),
           seg_items: ti.types.ndarray(dtype=ti.i32, ndim=1),
           ntx: ti.i32, bg: _vec3, floor: _vec3, floor_y: ti.f32, fade: ti.f32, outline: ti.f32,
           dark: ti.f32, rotation: ti.i32, rot: _vec3, rot_hw: ti.f32):
-    """One parallel task per screen tile, its TILE x TILE pixels in turn (see rasterise)."""
+    """One parallel task per busy screen tile (one that items touch), its TILE x TILE pixels
+    in turn (see rasterise)."""
     height, width = img.shape[0], img.shape[1]
-    for t in range(disc_start.shape[0] - 1):
+    for k_tile in range(busy.shape[0]):
+        t = busy[k_tile]
         ty, tx = t // ntx, t % ntx
         d0, d1 = disc_start[t], disc_start[t + 1]
         s0, s1 = seg_start[t], seg_start[t + 1]
