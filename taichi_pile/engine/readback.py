@@ -46,7 +46,8 @@ class Readback:
             "frozen": disc[:, FROZEN] != 0.0,
         }
         owner = np.repeat(np.arange(n, dtype=np.int32), count)
-        slot = np.concatenate([np.arange(c, dtype=np.int64) for c in count]) if n else np.zeros(0, np.int64)
+        # each record's place among its owner's: 0, 1, ..., count - 1 for every owner in turn
+        slot = np.arange(len(owner), dtype=np.int64) - np.repeat(np.cumsum(count, dtype=np.int64) - count, count)
         f, i = rec_f[owner, slot], rec_i[owner, slot]
         partner = i[:, PARTNER].copy()
         # a record belongs to the disc of the smaller slot; a snapshot names the smaller id
