@@ -23,6 +23,10 @@ BED = Path(__file__).parent / "data" / "dense_bed_10k.npz"
 SIZES = (10_000, 100_000, 1_000_000)
 # steps measured per size: each row is a few times 1e7 disc-steps
 STEPS = {10_000: 2000, 100_000: 300, 1_000_000: 40}
+# each row times its steps this many times in a row and reports the best and the median: on
+# a shared machine another process can take a CPU for part of one stretch, and the best is the
+# engine's own speed (what timeit reports); the median says how much the machine took
+REPEATS = 3
 
 
 def settling_block(n: int, seed: int = 0):
@@ -72,12 +76,8 @@ def measure_bed(n: int, mode: str, steps: int, profile: bool = False) -> dict:
     build = time.perf_counter() - t0
     sim.advance(10)  # compiles, and builds the lists once
     contacts = sim.contact_count()
-    t0 = time.perf_counter()
-    sim.advance(steps)
-    sim.kinetic_energy()  # a read-back synchronises
-    wall = time.perf_counter() - t0
     row = {"n": n, "mode": mode, "threads": sim.stepping_threads, "contacts_per_disc": contacts / n,
-           "build_s": build, "steps": steps, "wall_s": wall, "rate": n * steps / wall}
+           "build_s": build, **_timed(sim, n, steps)}
     if profile:
         p = sim.profile(max(10, steps // 4))
         row["profile"] = p
@@ -92,13 +92,23 @@ def measure_free_flight(n: int, mode: str, steps: int) -> dict:
     x, y, r = settling_block(n)
     sim.add_discs(np.c_[x * 2.0, y * 2.0 + 50.0], r)
     sim.advance(10)
-    t0 = time.perf_counter()
-    sim.advance(steps)
-    sim.kinetic_energy()
-    wall = time.perf_counter() - t0
+    timed = _timed(sim, n, steps)
     return {"n": n, "mode": mode, "threads": sim.stepping_threads,
-            "contacts_per_disc": sim.contact_count() / n, "build_s": math.nan,
-            "steps": steps, "wall_s": wall, "rate": n * steps / wall}
+            "contacts_per_disc": sim.contact_count() / n, "build_s": math.nan, **timed}
+
+
+def _timed(sim, n: int, steps: int) -> dict:
+    """`steps` steps REPEATS times in a row: the best stretch's wall time and rate, and the
+    median rate."""
+    walls = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        sim.advance(steps)
+        sim.kinetic_energy()  # a read-back synchronises
+        walls.append(time.perf_counter() - t0)
+    wall = min(walls)
+    return {"steps": steps, "wall_s": wall, "rate": n * steps / wall,
+            "median_rate": n * steps / float(np.median(walls))}
 
 
 def paper_run(movie: bool = True) -> dict:
@@ -133,7 +143,8 @@ def _threads() -> str:
 def _print_row(r: dict, threads: str, label: str = "dense bed") -> None:
     build = f"{r['build_s']:8.2f}" if not math.isnan(r["build_s"]) else f"{'-':>8}"
     print(f"{label:<12} {r['n']:>9} {r['mode']:>9} {threads:>7} {r['contacts_per_disc']:>8.2f} {build} "
-          f"{r['steps']:>6} {r['wall_s']:>8.2f} {r['rate']:>13.3e} {1e9 / r['rate']:>8.1f}", flush=True)
+          f"{r['steps']:>6} {r['wall_s']:>8.2f} {r['rate']:>13.3e} {r['median_rate']:>10.3e} "
+          f"{1e9 / r['rate']:>8.1f}", flush=True)
 
 
 def _print_profile(r: dict) -> None:
@@ -169,8 +180,10 @@ def run(args: argparse.Namespace) -> int:
     sizes = [10_000] if args.quick else [int(float(s)) for s in args.sizes.split(",")]
     modes = args.modes.split(",")
     print(f"taichi-pile engine benchmark: arch = {arch}, f64, threads = {threads}")
+    print(f"disc-steps/s: the best of {REPEATS} stretches of `steps` steps in a row (wall s: its "
+          f"time), and their median")
     print(f"{'case':<12} {'N':>9} {'mode':>9} {'threads':>7} {'contacts':>8} {'build s':>8} "
-          f"{'steps':>6} {'wall s':>8} {'disc-steps/s':>13} {'ns/disc':>8}")
+          f"{'steps':>6} {'wall s':>8} {'disc-steps/s':>13} {'median':>10} {'ns/disc':>8}")
     for n in sizes:
         for mode in modes:
             r = measure_bed(n, mode, STEPS.get(n, max(10, int(2e7 / n))), profile=args.profile)
