@@ -426,23 +426,31 @@ def test_reruns_are_bit_identical_on_a_dense_bed(make_sim, mode):
 def test_the_serial_kernels_lanes_give_the_same_state_on_one_thread_and_on_two(make_sim, monkeypatch):
     """The serial kernel cuts every phase into two lanes (engine/lanes.py), which one thread runs
     in turn or two threads side by side: a falling, settling block of 1,000 discs between a
-    fixed and a moving wall comes out the same to the last bit either way, rebuilds and all."""
-    from taichi_pile.engine import simulation
+    fixed and a moving wall comes out the same to the last bit either way, rebuilds and all;
+    and so it does when advance() chooses (lane_threads None), here trying the slower choice
+    after every launch of the faster (lane_threads.py), so that it changes many times."""
+    from taichi_pile.engine import lane_threads
 
+    for name, value in (("SHARED_BELOW", 3.0), ("PROBE_EVERY_S", 0.01), ("PROBE_S", 0.01), ("CHUNK_S", 0.02)):
+        monkeypatch.setattr(lane_threads, name, value)
     runs = []
-    for two in (False, True):
-        monkeypatch.setattr(simulation.Simulation, "_two_lanes", lambda self, two=two: two)
+    for threads in (1, 2, None):
         sim = make_sim(config(), capacity=1024)
+        sim.lane_threads = threads
         sim.add_wall((-0.06, 0.0), (-0.06, 1.0))
         sim.add_wall((3.3, 0.0), (3.3, 1.0), velocity=(-0.3, 0.0))  # pushes the block from 0.17 s on
         runs.append((settled_block(sim, 1000, steps=30000), sim.neighbour_builds, int(sim.lanes.split[None])))
-    (one, builds_one, split_one), (two, builds_two, split_two) = runs
-    assert builds_one == builds_two > 10 and split_one == split_two and 300 < split_one < 700
+        if threads is not None:
+            assert sim.stepping_threads == threads  # this machine has the two CPUs for the lanes
+    assert min(sim._lane_threads.launches.values()) >= 5  # the measured run changed many times
+    (one, builds_one, split_one) = runs[0]
     assert len(one.contacts) > 200 and np.count_nonzero(one.contacts.j <= -2) > 0  # the walls are met
-    for name in ("position", "velocity", "omega", "force"):
-        assert np.array_equal(getattr(one, name), getattr(two, name)), name
-    for name in ("i", "j", "normal_force", "tangential_force", "delta_t", "static"):
-        assert np.array_equal(getattr(one.contacts, name), getattr(two.contacts, name)), name
+    for other, builds, split in runs[1:]:
+        assert builds_one == builds > 10 and split_one == split and 300 < split_one < 700
+        for name in ("position", "velocity", "omega", "force"):
+            assert np.array_equal(getattr(one, name), getattr(other, name)), name
+        for name in ("i", "j", "normal_force", "tangential_force", "delta_t", "static"):
+            assert np.array_equal(getattr(one.contacts, name), getattr(other.contacts, name)), name
 
 
 @pytest.mark.parametrize("rolling", ["none", "elastic-plastic"])

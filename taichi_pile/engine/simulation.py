@@ -24,6 +24,7 @@ laws.py, the neighbour search in grid.py, the walls in walls.py, the error messa
 
 
 import math
+import time
 import warnings
 
 import numpy as np
@@ -40,6 +41,7 @@ from .errors import (ERR_NON_FINITE, ERR_STABILITY, CapacityError, ErrorRecord, 
 from .forces import DISC, FIRST_WALL_MATERIAL, FLOOR, N_MATERIALS, ContactForces, Materials
 from .grid import NeighbourGrid
 from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predict
+from .lane_threads import LaneThreads
 from .lanes import LANES, LANES_FROM, PAD, Lanes
 from .order import DiscOrder
 from .placement import DiscPlacement, disc_arrays
@@ -103,6 +105,8 @@ class Simulation:
         self.placement = DiscPlacement(self.capacity, self.discs, self.grid, self.walls, self.table, self.forces,
                                        self, cfg.rotation)
         self.readback = Readback(self.discs, self.table)
+        self._lane_threads_fixed: int | None = None
+        self._lane_threads = LaneThreads()
         self._set_parameters(cfg)
         self._add_configured_boundaries(cfg)
 
@@ -650,17 +654,22 @@ class Simulation:
             return
         walls = self._kernel_walls()
         if self.kernel_mode == "serial":
-            if self._two_lanes():
-                def kernel(chunk):
-                    return self._kernel_steps_lanes(chunk, walls)
-            else:
-                two = self.n_discs >= LANES_FROM
-                def kernel(chunk):
-                    return self._kernel_steps_serial(chunk, walls, two)
+            two = self.n_discs >= LANES_FROM
+            can_pair = self._lanes_can_pair()
             done = 0
             while done < steps:  # chunks keep the i32 step count and each launch bounded
                 chunk = min(steps - done, 1 << 20)
-                k = int(kernel(chunk))
+                threads = 1
+                if can_pair:
+                    threads, chunk = self._lane_threads_next(chunk)
+                t0, cpu0 = time.perf_counter(), time.process_time()
+                if threads == 2:
+                    k = int(self._kernel_steps_lanes(chunk, walls))
+                else:
+                    k = int(self._kernel_steps_serial(chunk, walls, two))
+                if can_pair:
+                    self._lane_threads.record(threads, self.n_discs, k, time.perf_counter() - t0,
+                                              time.process_time() - cpu0)
                 done += k
                 self._steps += k
                 if k < chunk:  # stopped by an error in its last step, whose forces were not recorded
@@ -688,20 +697,44 @@ class Simulation:
 
     @property
     def stepping_threads(self) -> int:
-        """The CPU threads advance() steps on now: two for the serial kernel's lanes from
-        lanes.LANES_FROM discs on (where the CPU allows), else one; the parallel kernel's
-        all of Taichi's pool (0 on a GPU)."""
+        """The CPU threads advance() steps on now: for the serial kernel's lanes from
+        lanes.LANES_FROM discs on (where the CPU allows) two or one, whichever advance has
+        measured the faster (lane_threads.py), else one; the parallel kernel's all of Taichi's
+        pool (0 on a GPU)."""
         if self.arch != "cpu":
             return 0
         if self.kernel_mode == "serial":
-            return LANES if self._two_lanes() else 1
+            if not self._lanes_can_pair():
+                return 1
+            return self.lane_threads or self._lane_threads.faster()
         return runtime.cpu_threads()
 
-    def _two_lanes(self) -> bool:
-        """Whether the serial kernel's lanes run on two threads (lanes.py): on the CPU, with two
-        threads in Taichi's pool and two CPUs for this process, from LANES_FROM discs on."""
+    @property
+    def lane_threads(self) -> int | None:
+        """The threads of the serial kernel's lanes (from lanes.LANES_FROM discs on, where two
+        CPUs can run them): None (the default) steps with whichever of one and two advance()
+        measures the faster (engine/lane_threads.py); 1 or 2 fixes it. The numbers are the
+        same either way."""
+        return self._lane_threads_fixed
+
+    @lane_threads.setter
+    def lane_threads(self, value) -> None:
+        if value is not None and (isinstance(value, bool) or value not in (1, 2)):
+            raise ValueError(f"lane_threads: must be None (measured), 1 or 2; got {value!r}")
+        self._lane_threads_fixed = value
+
+    def _lanes_can_pair(self) -> bool:
+        """Whether the serial kernel's lanes may run on two threads (lanes.py): on the CPU, with
+        two threads in Taichi's pool and two CPUs for this process, from LANES_FROM discs on."""
         return (self.arch == "cpu" and self.n_discs >= LANES_FROM and runtime.cpu_threads() >= LANES
                 and processes.usable_cpus() >= LANES)
+
+    def _lane_threads_next(self, steps: int) -> tuple[int, int]:
+        """(threads, steps) of the next launch of the lanes: the measured choice, or
+        lane_threads where it is set (then the whole of `steps`)."""
+        if self._lane_threads_fixed is not None:
+            return self._lane_threads_fixed, steps
+        return self._lane_threads.next_launch(self.n_discs, steps)
 
     @ti.kernel
     def _kernel_forget_forces(self):
