@@ -10,13 +10,14 @@ Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` ti
 one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
 600 discs a few us; half neighbour lists, each pair once), from 1,000 discs on every phase cut
 into two lanes that two CPU threads run side by side, with the same numbers as one thread
-(lanes.py), the discs renumbered in space for them (order.py); "parallel" launches one kernel a step
+(lanes.py; one thread or two as measured the faster: lane_threads.py), the discs renumbered in
+space for them (order.py); "parallel" launches one kernel a step
 (two with a rebuild) whose phases are parallel loops (large systems, GPUs); its force phase
 runs blocks of consecutive discs, a thread a block, with the lists of grid.py: a pair within a
 block evaluated once for both discs, a pair across two blocks by each from its owner's side, so
 that no thread writes another's discs and no float atomics are needed. Both are deterministic.
 
-The module is long (about 860 lines) for one reason: a Taichi kernel is a method of the
+The module is long (about 950 lines) for one reason: a Taichi kernel is a method of the
 data-oriented object that owns the fields it touches, so the kernels that add discs, step,
 and read back live with the Simulation that owns every field. The physics is in forces.py and
 laws.py, the neighbour search in grid.py, the walls in walls.py, the error messages in errors.py.
