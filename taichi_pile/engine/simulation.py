@@ -364,8 +364,8 @@ class Simulation:
     # The serial kernel's phases take `two` (a compile-time bool: the world is cut in two lanes,
     # lanes.split_in_two). A smaller world's kernel then holds no second row of sums and no
     # renumbering: the same numbers as lane 0 alone, and a kernel that compiles in about two
-    # thirds of the time (the paper's deposition never reaches LANES_FROM discs). The parallel kernel's
-    # phases ignore it.
+    # thirds of the time (the paper's deposition never reaches LANES_FROM discs). The parallel
+    # kernel's phases ignore it.
     @ti.func
     def _phase_predict(self, n, walls: ti.template(), two: ti.template()):
         if ti.static(self.grid.blocks):
