@@ -39,6 +39,12 @@ LANES_FROM = 1_000
 PAD = 16
 
 
+def cut_in_two(n: int) -> bool:
+    """Whether a world of n discs is cut into two lanes (on the host, as Lanes.split_in_two in a kernel): which
+    serial kernel steps it (Simulation._phase_predict's `two`)."""
+    return n >= LANES_FROM
+
+
 @ti.data_oriented
 class Lanes:
     def __init__(self):

@@ -8,7 +8,7 @@ import time
 
 import taichi as ti
 
-from .lanes import LANES_FROM
+from .lanes import cut_in_two
 
 PHASES = ("predict", "rebuild", "forces", "correct")
 
@@ -31,7 +31,7 @@ class PhaseProfiler:
         # the untimed step runs every phase, so that all compile here (a build with no
         # request runs loops of no trips)
         walls = sim._kernel_walls()
-        two = self.serial and sim.n_discs >= LANES_FROM  # which serial kernel advance() runs
+        two = self.serial and cut_in_two(sim.n_discs)  # which serial kernel advance() runs
         for name, phase in phases.items():
             self._kernel_phase(phase, walls, name != "correct", two)
         self._kernel_flip()

@@ -43,7 +43,7 @@ from .forces import DISC, FIRST_WALL_MATERIAL, FLOOR, N_MATERIALS, ContactForces
 from .grid import NeighbourGrid
 from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predict
 from .lane_threads import LaneThreads
-from .lanes import LANES, LANES_FROM, PAD, Lanes
+from .lanes import LANES, PAD, Lanes, cut_in_two
 from .order import DiscOrder
 from .placement import DiscPlacement, disc_arrays
 from .readback import Readback
@@ -655,20 +655,20 @@ class Simulation:
             return
         walls = self._kernel_walls()
         if self.kernel_mode == "serial":
-            two = self.n_discs >= LANES_FROM
+            two = cut_in_two(self.n_discs)
             can_pair = self._lanes_can_pair()
             done = 0
             while done < steps:  # chunks keep the i32 step count and each launch bounded
                 chunk = min(steps - done, 1 << 20)
-                threads = 1
-                if can_pair:
-                    threads, chunk = self._lane_threads_next(chunk)
-                t0, cpu0 = time.perf_counter(), time.process_time()
-                if threads == 2:
-                    k = int(self._kernel_steps_lanes(chunk, walls))
-                else:
+                if not can_pair:
                     k = int(self._kernel_steps_serial(chunk, walls, two))
-                if can_pair:
+                else:
+                    threads, chunk = self._lane_threads_next(chunk)
+                    t0, cpu0 = time.perf_counter(), time.process_time()
+                    if threads == 2:
+                        k = int(self._kernel_steps_lanes(chunk, walls))
+                    else:
+                        k = int(self._kernel_steps_serial(chunk, walls, two))
                     self._lane_threads.record(threads, self.n_discs, k, time.perf_counter() - t0,
                                               time.process_time() - cpu0)
                 done += k
@@ -727,7 +727,7 @@ class Simulation:
     def _lanes_can_pair(self) -> bool:
         """Whether the serial kernel's lanes may run on two threads (lanes.py): on the CPU, with
         two threads in Taichi's pool and two CPUs for this process, from LANES_FROM discs on."""
-        return (self.arch == "cpu" and self.n_discs >= LANES_FROM and runtime.cpu_threads() >= LANES
+        return (self.arch == "cpu" and cut_in_two(self.n_discs) and runtime.cpu_threads() >= LANES
                 and processes.usable_cpus() >= LANES)
 
     def _lane_threads_next(self, steps: int) -> tuple[int, int]:

@@ -149,22 +149,23 @@ def _for_kernel(a: np.ndarray) -> np.ndarray:
 
 
 def backdrop_rows(height: int, backdrop: Backdrop) -> np.ndarray:
-    """The backdrop's colour of each pixel row, (height, 3) uint8: the sky, the floor below
-    floor_y and the row that the floor's edge crosses blended by its coverage, computed with
-    the kernel's float32 operations in the kernel's order."""
+    """The backdrop's colour of each pixel row, (height, 3) float32 RGB: the sky, the floor
+    below floor_y and the row that the floor's edge crosses blended by its coverage. The kernel
+    composites a busy tile's pixels over these, and fill_backdrop rounds them for the others,
+    so both kinds of tile show the same backdrop."""
     f32 = np.float32
     bg, floor = np.asarray(backdrop.background, f32), np.asarray(backdrop.floor, f32)
     below = np.clip(np.arange(height, dtype=f32) + f32(1.0) - f32(backdrop.floor_y), f32(0.0), f32(1.0))
-    c = bg + (floor - bg) * below[:, None]
-    return (np.clip(c, f32(0.0), f32(255.0)) + f32(0.5)).astype(np.uint8)
+    return np.ascontiguousarray(bg + (floor - bg) * below[:, None], dtype=f32)
 
 
-def fill_backdrop(img: np.ndarray, backdrop: Backdrop) -> None:
-    """Fill img ((H, W, 3) uint8, C-contiguous) with the backdrop: runs of rows of one colour
-    (the sky, the floor) as one broadcast copy of a row each, since a broadcast of 3-byte pixels
-    is ten times slower than copying whole rows."""
+def fill_backdrop(img: np.ndarray, rows: np.ndarray) -> None:
+    """Fill img ((H, W, 3) uint8, C-contiguous) with the backdrop_rows `rows`, rounded as the
+    kernel rounds a pixel: runs of rows of one colour (the sky, the floor) as one broadcast
+    copy of a row each, since a broadcast of 3-byte pixels is ten times slower than copying
+    whole rows."""
     height, width = img.shape[:2]
-    rows = backdrop_rows(height, backdrop)
+    rows = (np.clip(rows, np.float32(0.0), np.float32(255.0)) + np.float32(0.5)).astype(np.uint8)
     flat = img.reshape(height, width * 3)
     change = np.flatnonzero(np.any(rows[1:] != rows[:-1], axis=1)) + 1
     for lo, hi in zip(np.r_[0, change], np.r_[change, height]):
@@ -179,17 +180,18 @@ def rasterise(img: np.ndarray, discs: DiscRows, segments: SegmentRows, backdrop:
     disc_start, disc_items = bin_tiles(cx - r - 1, cy - r - 1, cx + r + 1, cy + r + 1, width, height)
     seg_start, seg_items = bin_tiles(segments.box_lo[:, 0], segments.box_lo[:, 1],
                                      segments.box_hi[:, 0], segments.box_hi[:, 1], width, height)
-    fill_backdrop(img, backdrop)
+    rows = backdrop_rows(height, backdrop)
+    fill_backdrop(img, rows)
     busy = np.flatnonzero((np.diff(disc_start) > 0) | (np.diff(seg_start) > 0)).astype(np.int32)
     if len(busy) == 0:
         return
     b = backdrop
-    _draw(img, busy, _for_kernel(discs.centre), _for_kernel(discs.radius), _for_kernel(discs.fill),
+    _draw(img, busy, rows, _for_kernel(discs.centre), _for_kernel(discs.radius), _for_kernel(discs.fill),
           _for_kernel(discs.angle), disc_start, disc_items,
           _for_kernel(segments.start), _for_kernel(segments.along), _for_kernel(segments.inv_length2),
           _for_kernel(segments.half_width), _for_kernel(segments.colour), _for_kernel(segments.box_lo),
           _for_kernel(segments.box_hi), seg_start, seg_items,
-          -(-width // TILE), b.background, b.floor, b.floor_y, b.fade, b.outline, b.outline_dark,
+          -(-width // TILE), b.background, b.fade, b.outline, b.outline_dark,
           int(b.rotation), b.rotation_colour, b.rotation_half_width)
 
 
@@ -217,6 +219,7 @@ def segment_distance(px, py, ax, ay, bx, by):
 @ti.kernel
 def _draw(img: ti.types.ndarray(dtype=ti.u8, ndim=3),
           busy: ti.types.ndarray(dtype=ti.i32, ndim=1),
+          backdrop: ti.types.ndarray(dtype=_vec3, ndim=1),
           disc_centre: ti.types.ndarray(dtype=_vec2, ndim=1),
           disc_radius: ti.types.ndarray(dtype=ti.f32, ndim=1),
           disc_fill: ti.types.ndarray(dtype=_vec3, ndim=1),
@@ -232,7 +235,7 @@ def _draw(img: ti.types.ndarray(dtype=ti.u8, ndim=3),
           seg_box_hi: ti.types.ndarray(dtype=_vec2, ndim=1),
           seg_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
           seg_items: ti.types.ndarray(dtype=ti.i32, ndim=1),
-          ntx: ti.i32, bg: _vec3, floor: _vec3, floor_y: ti.f32, fade: ti.f32, outline: ti.f32,
+          ntx: ti.i32, bg: _vec3, fade: ti.f32, outline: ti.f32,
           dark: ti.f32, rotation: ti.i32, rot: _vec3, rot_hw: ti.f32):
     """One parallel task per busy screen tile (one that items touch), its TILE x TILE pixels
     in turn (see rasterise)."""
@@ -247,7 +250,7 @@ def _draw(img: ti.types.ndarray(dtype=ti.u8, ndim=3),
             if py < height and px < width:
                 fx = ti.cast(px, ti.f32) + ti.f32(0.5)
                 fy = ti.cast(py, ti.f32) + ti.f32(0.5)
-                c = bg + (floor - bg) * ti.math.clamp(ti.cast(py, ti.f32) + ti.f32(1.0) - floor_y, ti.f32(0.0), ti.f32(1.0))
+                c = backdrop[py]
                 for k in range(d0, d1):
                     d = disc_items[k]
                     dx = fx - disc_centre[d][0]
