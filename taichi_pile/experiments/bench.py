@@ -6,6 +6,8 @@ The bed (data/dense_bed_10k.npz, from LAMMPS with the paper's materials: 10,000 
 discs at rest on the floor, packing about 0.83, periodic in x with period 7 m) is replicated k
 times side by side in x, as LAMMPS `replicate k 1 1` does: the copies interlock and only the
 two outer edges are free. It is built with Simulation.add_discs, whose time is reported.
+Where the serial kernel steps its lanes on two threads, the bed is timed again on one
+(Simulation.lane_threads = 1): what the second core is worth.
 """
 
 from __future__ import annotations
@@ -65,11 +67,13 @@ def _config(n: int, mode: str):
                                material={"mu_s": 0.5, "mu_d": 0.5})
 
 
-def measure_bed(n: int, mode: str, steps: int, profile: bool = False) -> dict:
-    """Build the bed of n discs, warm up (compilation, first rebuild), time `steps` steps."""
+def measure_bed(n: int, mode: str, steps: int, profile: bool = False, lane_threads: int | None = None) -> dict:
+    """Build the bed of n discs, warm up (compilation, first rebuild), time `steps` steps.
+    lane_threads: Simulation.lane_threads (1: the serial kernel's lanes on one thread)."""
     import taichi_pile as tp
 
     sim = tp.Simulation(_config(n, mode))
+    sim.lane_threads = lane_threads
     bed = dense_bed(n)
     t0 = time.perf_counter()
     sim.add_discs(**bed)  # includes compiling its two kernels, once a process
@@ -172,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     import taichi_pile as tp
+    from ..engine.lanes import LANES
 
     warnings.simplefilter("ignore", tp.StabilityWarning)
     warnings.simplefilter("ignore", RuntimeWarning)  # the bed's rest overlaps and stability notes
@@ -185,11 +190,17 @@ def run(args: argparse.Namespace) -> int:
     print(f"{'case':<12} {'N':>9} {'mode':>9} {'threads':>7} {'contacts':>8} {'build s':>8} "
           f"{'steps':>6} {'wall s':>8} {'disc-steps/s':>13} {'median':>10} {'ns/disc':>8}")
     for n in sizes:
+        steps = STEPS.get(n, max(10, int(2e7 / n)))
         for mode in modes:
-            r = measure_bed(n, mode, STEPS.get(n, max(10, int(2e7 / n))), profile=args.profile)
+            r = measure_bed(n, mode, steps, profile=args.profile)
             _print_row(r, str(r["threads"]))
             if args.profile:
                 _print_profile(r)
+            if mode == "serial" and r["threads"] == LANES:  # what the second core is worth
+                one = measure_bed(n, mode, steps, lane_threads=1)
+                _print_row(one, str(one["threads"]))
+                print(f"{'':<12} {'':>9} the serial kernel on {LANES} threads: {r['rate'] / one['rate']:.2f}x "
+                      f"its rate on one")
     for mode in modes:
         r = measure_free_flight(10_000, mode, 2000)
         _print_row(r, str(r["threads"]), label="free flight")
