@@ -39,10 +39,15 @@ LANES_FROM = 1_000
 PAD = 16
 
 
-def cut_in_two(n: int) -> bool:
-    """Whether a world of n discs is cut into two lanes (on the host, as Lanes.split_in_two in a kernel): which
-    serial kernel steps it (Simulation._phase_predict's `two`)."""
+def cut_in_two(n):
+    """Whether a world of n discs is cut into two lanes: from LANES_FROM discs on. A smaller
+    world is lane 0's alone, with one row of sums, on one thread: two lanes' rows would cost it
+    10 % a step. On the host it says which serial kernel steps the world (Simulation's `two`);
+    kernels call it as _cut_in_two."""
     return n >= LANES_FROM
+
+
+_cut_in_two = ti.func(cut_in_two)  # the same rule in a kernel, as laws.py's formulas are
 
 
 @ti.data_oriented
@@ -64,13 +69,7 @@ class Lanes:
         while ti.atomic_add(self.arrived[PAD], 0) < LANES * meetings:
             pass
 
-    @ti.func
-    def split_in_two(self, n):
-        """Whether the work is cut in two: from LANES_FROM discs on. A smaller world is lane 0's
-        alone, with one row of sums, on one thread: two lanes' rows would cost it 10 % a step."""
-        return n >= LANES_FROM
-
-    # `two` below: a compile-time bool, split_in_two(n) as the caller knows it (the serial
+    # `two` below: a compile-time bool, cut_in_two(n) as the caller knows it (the serial
     # kernel is compiled once for each); False: lane 0 has the whole world.
     @ti.func
     def discs(self, lane, n, two: ti.template()):
@@ -102,7 +101,7 @@ class Lanes:
         split = n  # a world too small to split: lane 0's alone
         below = 0
         ti.loop_config(serialize=True)
-        for i in range(n * ti.cast(self.split_in_two(n), ti.i32)):
+        for i in range(n * ti.cast(_cut_in_two(n), ti.i32)):
             if 2 * below >= total:
                 split = i
                 break

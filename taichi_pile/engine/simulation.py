@@ -362,7 +362,7 @@ class Simulation:
         return self.walls if self.walls.count else NO_WALLS
 
     # The serial kernel's phases take `two` (a compile-time bool: the world is cut in two lanes,
-    # lanes.split_in_two). A smaller world's kernel then holds no second row of sums and no
+    # lanes.cut_in_two). A smaller world's kernel then holds no second row of sums and no
     # renumbering: the same numbers as lane 0 alone, and a kernel that compiles in about two
     # thirds of the time (the paper's deposition never reaches LANES_FROM discs). The parallel
     # kernel's phases ignore it.
@@ -660,15 +660,15 @@ class Simulation:
             done = 0
             while done < steps:  # chunks keep the i32 step count and each launch bounded
                 chunk = min(steps - done, 1 << 20)
-                if not can_pair:
-                    k = int(self._kernel_steps_serial(chunk, walls, two))
-                else:
+                threads = 1
+                if can_pair:  # one thread or two, timed for the choice between them
                     threads, chunk = self._lane_threads_next(chunk)
                     t0, cpu0 = time.perf_counter(), time.process_time()
-                    if threads == 2:
-                        k = int(self._kernel_steps_lanes(chunk, walls))
-                    else:
-                        k = int(self._kernel_steps_serial(chunk, walls, two))
+                if threads == LANES:
+                    k = int(self._kernel_steps_lanes(chunk, walls))
+                else:
+                    k = int(self._kernel_steps_serial(chunk, walls, two))
+                if can_pair:
                     self._lane_threads.record(threads, self.n_discs, k, time.perf_counter() - t0,
                                               time.process_time() - cpu0)
                 done += k

@@ -6,8 +6,8 @@ vectorised); each pixel then loops over the few items of its own tile only, so t
 about (pixels + covered tiles), not pixels x discs. A tile that no item touches shows the
 backdrop alone, which depends on the row only: the whole image is first filled with it by
 copying rows (numpy), and the kernel draws only the tiles that items touch. In a movie frame
-most tiles are sky, and the kernel's byte-wise stores cost more than the row copies. Items are composited in index order, so
-a frame is deterministic with any number of threads. Edges are anti-aliased analytically
+most tiles are sky, and the kernel's byte-wise stores cost more than the row copies. Items
+are composited in index order, so a frame is deterministic with any number of threads. Edges are anti-aliased analytically
 (coverage = clamp(r - d + 1/2, 0, 1) with d the distance from the pixel centre).
 
 The kernel takes numpy arrays through `ti.types.ndarray`, one named array per quantity, so it
