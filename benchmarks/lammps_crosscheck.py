@@ -3,10 +3,14 @@
 
     python benchmarks/lammps_crosscheck.py [--lmp /usr/bin/lmp]
 
-Two cases, the same in both codes (2D, no rotation: LAMMPS `fix nve` leaves omega at zero):
+The cases, the same in both codes (2D, no rotation: LAMMPS `fix nve` leaves omega at zero):
 - "oblique": two equal discs collide off-centre in zero gravity (normal 2 m/s, tangential 0.5
   m/s, e = 0.5, mu = 0.5): the spring starts at the cap and ends stuck; the velocities after
   separation are compared;
+- "oblique45", "oblique60": the same collision at 45 and 60 degrees from the line of centres
+  (2.1 m/s, e = 0.5, mu = 0.3) with an unclipped normal force (clip_normal = false; LAMMPS
+  without limit_damping), whose attractive tail both codes keep capping the friction with:
+  mu |F_n|;
 - "slide": a disc at rest on the floor is given v0 = 1 m/s (mu = 0.3) and slides to rest on the
   wall/gran floor; the stopping distance v0^2 / (2 mu g) is compared.
 
@@ -39,6 +43,12 @@ M, R, K, G = 0.05, 0.0125, 1e5, 9.81
 CASES = {
     "oblique": dict(mu=0.5, restitution=0.5, dt=5e-6, steps=2000, gravity=0.0,
                     discs=[((-2 * R - 1e-4, 0.5), (2.0, 0.5)), ((0.0, 0.5), (0.0, 0.0))]),
+    # unclipped (clip_normal = false, no limit_damping): the normal force turns attractive at the
+    # end of the contact, and both codes keep the friction at mu |F_n| through that tail
+    "oblique45": dict(mu=0.3, restitution=0.5, dt=1.25e-6, steps=8000, gravity=0.0, clip=False,
+                      discs=[((-2 * R - 1e-4, 0.5), (1.5, 1.5)), ((0.0, 0.5), (0.0, 0.0))]),
+    "oblique60": dict(mu=0.3, restitution=0.5, dt=1.25e-6, steps=8000, gravity=0.0, clip=False,
+                      discs=[((-2 * R - 1e-4, 0.5), (1.0, math.sqrt(3.0))), ((0.0, 0.5), (0.0, 0.0))]),
     "slide": dict(mu=0.3, restitution=0.5, dt=1e-5, steps=50000, gravity=G,
                   discs=[((0.0, R - M * G / K), (1.0, 0.0))]),
 }
@@ -48,7 +58,7 @@ def material(case: dict) -> tp.Config:
     """taichi-pile's configuration of a case: the Coulomb spring with the paper's gamma_t."""
     gamma_t = laws.paper_tangential_damping(M, K)
     mat = dict(tangential="coulomb-spring", k_n=K, k_t=K, restitution=case["restitution"],
-               mu_s=case["mu"], mu_d=case["mu"], gamma_t=gamma_t)
+               mu_s=case["mu"], mu_d=case["mu"], gamma_t=gamma_t, clip_normal=case.get("clip", True))
     return tp.Config().replace(material=mat, gravity=(0.0, -case["gravity"]), dt=case["dt"],
                                numerics=dict(kernel_mode="serial"))
 
@@ -66,7 +76,8 @@ def lammps_input(case: dict, cfg: tp.Config, dump: str) -> str:
     for k, ((x, y), (vx, vy)) in enumerate(case["discs"], start=1):
         lines += [f"create_atoms 1 single {x!r} {y!r} 0.0", f"set atom {k} diameter {2 * R!r}",
                   f"set atom {k} mass {M!r}", f"set atom {k} vx {vx!r} vy {vy!r}"]
-    lines += [f"pair_style gran/hooke/history {lammps_coefficients(cfg, M / 2)} limit_damping",
+    limit = " limit_damping" if cfg.material.clip_normal else ""
+    lines += [f"pair_style gran/hooke/history {lammps_coefficients(cfg, M / 2)}{limit}",
               "pair_coeff * *", "neighbor 0.002 bin", "neigh_modify delay 0 every 1 check yes",
               f"timestep {case['dt']!r}", "fix integrate all nve",
               f"fix floor all wall/gran hooke/history {lammps_coefficients(cfg, M)} yplane 0.0 NULL"]
@@ -109,7 +120,7 @@ def run_taichi_pile(name: str, sim: tp.Simulation | None = None) -> np.ndarray:
 
 def compare(name: str, ours: np.ndarray, theirs: np.ndarray) -> dict:
     """The quantity each case is about, in both codes, and its relative difference."""
-    if name == "oblique":  # the velocities after the collision
+    if name.startswith("oblique"):  # the velocities after the collision
         a, b = ours[:, 2:4].ravel(), theirs[:, 2:4].ravel()
     else:  # the stopping distance
         a, b = ours[:, 0], theirs[:, 0]

@@ -24,6 +24,11 @@ ROLLING_LAWS = ("none", "constant", "elastic-plastic")
 ROLLING_STIFFNESS_FACTOR = 2.25  # k_r = 2.25 k_n mu_r^2 R_eff^2 (Ai et al. 2011)
 
 
+# A contact's mode in its record: below the friction cap (static) or sliding at it (dynamic).
+STATIC = 0
+DYNAMIC = 1
+
+
 # ---- shared by the kernels and the checks -----------------------------------------------------
 
 
@@ -71,6 +76,106 @@ def rolling_inertia(inertia, m, r):
 def rolling_damping(eta_r, i_r, k_r):
     """C_r = eta_r 2 sqrt(I_r k_r) (N m s/rad) of the elastic-plastic rolling dashpot."""
     return 2.0 * eta_r * (i_r * k_r) ** 0.5
+
+
+# ---- the laws of one contact (docs/laws.md) ---------------------------------------------------
+# Pure functions of the contact's geometry, relative motion, history and material constants,
+# with no Taichi in them: the engine compiles each with ti.func (forces.py picks the one a
+# material names), and tests call them as they are. Each keeps to one `return` at its end and
+# to conditional expressions and if-blocks on scalars, which Taichi compiles as it runs them in
+# Python. A law calls no other function of this module: Taichi would run it at compile time
+# on symbolic values, where a comparison has no truth value and `** 0.5` is not the square
+# root; so a sign is written out, and the caller passes derived constants (gamma_t, k_r, C_r)
+# in. Adding a law is one function here and one name in TANGENTIAL_LAWS or ROLLING_LAWS.
+
+
+def hooke_normal(delta_n, v_n, k_n, gamma_n, clip):
+    """The linear spring-dashpot normal force F_n = k_n delta_n - gamma_n v_n (v_n > 0:
+    separating), clipped at 0 (no attraction) when `clip` (MODEL.md section 3)."""
+    f_n = k_n * delta_n - gamma_n * v_n
+    return max(f_n, 0.0) if clip else f_n
+
+
+def stick_slip(v_t, f_n, k_t, gamma_t, mu_s, mu_d, eps, dt, is_new, mode_old, delta_old, vt_prev):
+    """The paper's tangential law (MODEL.md section 4): a static spring-dashpot whose total force
+    is capped by mu_s F_cap, dynamic Coulomb friction mu_d F_cap, switched by the
+    epsilon-criterion and by a sign reversal of v_t; F_cap = max(F_n, 0). Returns (F_t, mode,
+    delta_t)."""
+    f_cap = max(f_n, 0.0)
+    mode = mode_old
+    delta_t = delta_old
+    speed = abs(v_t)
+    if is_new:
+        mode = STATIC if speed <= eps else DYNAMIC
+        delta_t = 0.0
+    elif mode == DYNAMIC:
+        if speed <= eps or v_t * vt_prev < 0.0:  # slowed down, or reversed across eps
+            mode = STATIC
+            delta_t = 0.0
+    elif speed > eps:
+        mode = DYNAMIC
+        delta_t = 0.0
+    f_t = 0.0
+    direction = 1.0 if v_t > 0.0 else (-1.0 if v_t < 0.0 else 0.0)
+    if mode == STATIC:
+        delta_t += v_t * dt
+        f_t = -(k_t * delta_t + gamma_t * v_t)
+        if abs(f_t) > mu_s * f_cap:  # the total static force against mu_s
+            mode = DYNAMIC
+            delta_t = 0.0
+            if v_t == 0.0:
+                direction = -1.0 if f_t > 0.0 else (1.0 if f_t < 0.0 else 0.0)
+    if mode == DYNAMIC:
+        f_t = -mu_d * f_cap * direction
+    return f_t, mode, delta_t
+
+
+def coulomb_spring(v_t, f_n, k_t, gamma_t, mu_s, dt, is_new, xi_old):
+    """The linear history spring of LAMMPS gran/hooke/history: xi += v_t dt, F_t = -(k_t xi +
+    gamma_t v_t); above mu |F_n| (as LAMMPS caps it: an unclipped contact keeps its friction in
+    the attractive tail) xi is rescaled so that |k_t xi + gamma_t v_t| = mu |F_n|. Returns (F_t,
+    mode, xi), mode DYNAMIC while the cap acts."""
+    f_cap = abs(f_n)
+    xi = 0.0 if is_new else xi_old
+    xi += v_t * dt
+    f_t = -(k_t * xi + gamma_t * v_t)
+    cap = mu_s * f_cap
+    mode = STATIC
+    if abs(f_t) > cap:
+        scale = cap / abs(f_t)
+        xi = (scale * (k_t * xi + gamma_t * v_t) - gamma_t * v_t) / k_t
+        f_t *= scale
+        mode = DYNAMIC
+    return f_t, mode, xi
+
+
+def rolling_constant(w_rel, r_eff, f_cap, mu_r, eps):
+    """The constant directional rolling torque -mu_r R_eff F_cap clamp(R_eff w_rel / eps, -1, 1)
+    on disc i (w_rel = omega_i - omega_j). Returns (torque, slope), the slope c = -dM/d omega_rel
+    for the stability index (non-zero in the linear window only)."""
+    m_max = mu_r * r_eff * f_cap
+    window = eps / r_eff  # |omega_rel| below which the torque is linear
+    torque = -m_max * min(max(w_rel / window, -1.0), 1.0)
+    slope = m_max / window if abs(w_rel) < window else 0.0
+    return torque, slope
+
+
+def rolling_elastic_plastic(w_rel, m_max, k_r, c_r, dt, is_new, spring_old):
+    """The elastic-plastic rolling spring-dashpot of Ai et al. (2011): M_k -= k_r w_rel dt,
+    capped at m_max = mu_r R_eff F_cap, plus the dashpot -C_r w_rel below the cap (none at it);
+    k_r and C_r from rolling_stiffness and rolling_damping. Returns (torque on i, the new spring
+    torque, the slope c)."""
+    spring = 0.0 if is_new else spring_old
+    spring -= k_r * w_rel * dt
+    torque = 0.0
+    slope = 0.0
+    if abs(spring) > m_max:
+        spring = m_max if spring > 0.0 else -m_max  # (|spring| > m_max >= 0: not 0)
+        torque = spring
+    else:
+        slope = c_r
+        torque = spring - slope * w_rel
+    return torque, spring, slope
 
 
 # ---- restitution -> damping ratio (MODEL.md section 3) ----------------------------------------
@@ -178,20 +283,36 @@ def time_step_report(cfg) -> TimeStepReport:
     is a partner of infinite mass like the floor); the worst case is the largest disc
     surrounded by as many of the smallest as fit around it, all static.
     """
-    dep, dt, rot = cfg.deposition, cfg.dt, cfg.rotation
+    dep = cfg.deposition
     r_small, r_big = dep.diameters.smallest / 2, dep.diameters.largest / 2
-    m_small, m_big = dep.mass_of(r_small), dep.mass_of(r_big)
-    mat, fixed = cfg.material, (cfg.floor_material, *cfg.fixed_materials)
+    return discs_time_step_report(cfg.material, (cfg.floor_material, *cfg.fixed_materials), cfg.dt, cfg.rotation,
+                                  (r_small, dep.mass_of(r_small)), (r_big, dep.mass_of(r_big)))
+
+
+def discs_time_step_report(mat, fixed, dt: float, rotation: bool, small, big) -> TimeStepReport:
+    """time_step_report for discs of material `mat` from small = (radius, mass) to big, the
+    partners of infinite mass having the materials `fixed`."""
+    (r_small, m_small), (r_big, m_big) = small, big
     t_disc = math.pi * math.sqrt(m_small / 2 / mat.k_n)
     t_floor = min(math.pi * math.sqrt(m_small / f.k_n) for f in fixed)
     t_c = min(t_disc, t_floor)
     c_single = max(
-        contact_stability_index(mat, m_small, m_small, rot, dt),
-        contact_stability_index(mat, m_big, m_small, rot, dt),
-        contact_stability_index(mat, m_small, m_big, rot, dt),
-        *(contact_stability_index(f, m, None, rot, dt) for f in fixed for m in (m_small, m_big)),
+        contact_stability_index(mat, m_small, m_small, rotation, dt),
+        contact_stability_index(mat, m_big, m_small, rotation, dt),
+        contact_stability_index(mat, m_small, m_big, rotation, dt),
+        *(contact_stability_index(f, m, None, rotation, dt) for f in fixed for m in (m_small, m_big)),
     )
     n_around = max(1, int(math.pi / math.asin(r_small / (r_big + r_small)) + 1e-9))
-    c_worst = n_around * contact_stability_index(mat, m_big, m_small, rot, dt)
+    c_worst = n_around * contact_stability_index(mat, m_big, m_small, rotation, dt)
     dt_max = min(t_c / MIN_STEPS_PER_COLLISION, dt * C_REFUSE / c_single if c_single > 0 else math.inf)
     return TimeStepReport(t_c, t_c / dt, c_single, c_worst, n_around, dt_max)
+
+
+def time_step_problem(rep: TimeStepReport) -> str | None:
+    """Why a time step is refused (too few steps per collision, or one static contact above
+    C_REFUSE), or None when it is not."""
+    if rep.steps_per_collision < MIN_STEPS_PER_COLLISION:
+        return f"only {rep.steps_per_collision:.1f} steps per collision (at least {MIN_STEPS_PER_COLLISION})"
+    if rep.c_single > C_REFUSE:
+        return f"one static contact has stability index C = {rep.c_single:.3f} (at most {C_REFUSE})"
+    return None

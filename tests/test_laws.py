@@ -174,3 +174,52 @@ def test_stability_index_includes_the_rolling_terms():
     i_r = laws.rolling_inertia(0.5 * M * R * R, M, R)
     exact = laws.rolling_damping(0.3, i_r, k_r) / (0.5 * M * R * R)
     assert (c1 - c0) / DT == pytest.approx(exact, rel=1e-12)
+
+
+# ---- the laws as pure functions (laws.py: the very functions the kernels compile) --------------
+
+
+def test_coulomb_spring_caps_by_the_magnitude_of_an_attractive_normal_force():
+    # an unclipped contact pulling with F_n = -2 N keeps mu |F_n| = 0.6 N of friction (LAMMPS)
+    f_t, mode, xi = laws.coulomb_spring(v_t=1.0, f_n=-2.0, k_t=K, gamma_t=0.0, mu_s=0.3, dt=DT,
+                                        is_new=False, xi_old=1e-3)
+    assert mode == laws.DYNAMIC and f_t == pytest.approx(-0.6, rel=1e-12)
+    assert K * xi == pytest.approx(0.6, rel=1e-12)  # the spring stays loaded at the cap
+    # below the cap the spring force is -k_t xi - gamma_t v_t
+    f_t, mode, xi = laws.coulomb_spring(v_t=0.1, f_n=10.0, k_t=K, gamma_t=2.0, mu_s=0.3, dt=DT,
+                                        is_new=True, xi_old=5.0)
+    assert mode == laws.STATIC and xi == pytest.approx(0.1 * DT) and f_t == pytest.approx(-(K * 0.1 * DT + 0.2))
+
+
+def test_stick_slip_has_no_friction_while_the_normal_force_pulls():
+    # the paper's law caps with max(F_n, 0): a pulling contact slides freely
+    f_t, mode, _ = laws.stick_slip(v_t=1.0, f_n=-2.0, k_t=K, gamma_t=1.0, mu_s=0.3, mu_d=0.2, eps=1e-4,
+                                   dt=DT, is_new=False, mode_old=laws.DYNAMIC, delta_old=0.0, vt_prev=1.0)
+    assert mode == laws.DYNAMIC and f_t == 0.0
+
+
+@pytest.mark.parametrize("v_t, mode_old, vt_prev, mode", [
+    (5e-5, laws.DYNAMIC, 1.0, laws.STATIC),  # slowed below eps
+    (-1.0, laws.DYNAMIC, 1.0, laws.STATIC),  # reversed across eps in one step
+    (1.0, laws.DYNAMIC, 1.0, laws.DYNAMIC),  # keeps sliding
+    (1.0, laws.STATIC, 0.0, laws.DYNAMIC),  # faster than eps
+])
+def test_stick_slip_switches_by_the_epsilon_criterion_and_sign_reversal(v_t, mode_old, vt_prev, mode):
+    f_n, mu_d = 10.0, 0.2  # a fresh static spring k_t v_t dt of up to 1 N stays below mu_s F_n = 3 N
+    f_t, got, delta_t = laws.stick_slip(v_t=v_t, f_n=f_n, k_t=K, gamma_t=0.0, mu_s=0.3, mu_d=mu_d, eps=1e-4,
+                                        dt=DT, is_new=False, mode_old=mode_old, delta_old=0.0, vt_prev=vt_prev)
+    assert got == mode
+    if mode == laws.DYNAMIC:
+        assert f_t == pytest.approx(-mu_d * f_n * math.copysign(1.0, v_t)) and delta_t == 0.0
+    else:  # a fresh static spring: delta_t = v_t dt, F_t = -k_t delta_t
+        assert delta_t == pytest.approx(v_t * DT) and f_t == pytest.approx(-K * v_t * DT)
+
+
+def test_elastic_plastic_rolling_spring_is_capped_at_mu_r_r_f():
+    m_max, k_r, c_r = 1e-3, 10.0, 0.5
+    torque, spring, slope = laws.rolling_elastic_plastic(w_rel=1e3, m_max=m_max, k_r=k_r, c_r=c_r, dt=DT,
+                                                         is_new=False, spring_old=0.0)
+    assert spring == -m_max and torque == -m_max and slope == 0.0  # at the cap: no dashpot
+    torque, spring, slope = laws.rolling_elastic_plastic(w_rel=1.0, m_max=m_max, k_r=k_r, c_r=c_r, dt=DT,
+                                                         is_new=True, spring_old=0.7)
+    assert spring == pytest.approx(-k_r * DT) and torque == pytest.approx(-k_r * DT - c_r) and slope == c_r

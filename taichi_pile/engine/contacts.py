@@ -27,8 +27,9 @@ do for the last step of every advance.
 
 import taichi as ti
 
-STATIC = 0
-DYNAMIC = 1
+from ..laws import DYNAMIC, STATIC  # a record's mode (re-exported: the engine reads them here)
+
+__all__ = ["ContactTable", "DYNAMIC", "STATIC", "KEEP_DAMPING_UP_TO"]
 
 # A world of up to this many discs keeps each contact's damping constants in its record, which
 # spares a square root or two and a division per contact and step: 10-20 % on the settled paper

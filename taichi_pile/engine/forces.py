@@ -1,13 +1,11 @@
-"""The contact laws of MODEL.md sections 2-4 as Taichi funcs, and the force phase.
+"""The force phase: each disc's contacts (the floor, the walls, the discs of its list) through
+one contact function, with the material parameters in fields (a change needs no recompile).
 
-Normal (section 3): F_n = k_n delta_n - gamma_n v_n with gamma_n = 2 zeta sqrt(m_eff k_n), zeta
-derived from the requested restitution at configuration time; clipped at 0 unless clip_normal
-is false, and max(F_n, 0) always feeds the friction cap.
-Tangential (section 4): static spring-dashpot with the total static force capped by mu_s F_n,
-dynamic Coulomb friction mu_d F_n, switched by the epsilon-criterion and by sign reversals.
-Or, per material, the Coulomb-limited history spring of LAMMPS gran/hooke/history; and with
-rotation a rolling resistance, a constant directional torque or the elastic-plastic
-spring-dashpot of Ai et al. (2011). The laws are stated in docs/laws.md.
+The laws themselves are the pure functions of laws.py (docs/laws.md), compiled in
+law_funcs.py: the normal law, the tangential law a material names (the paper's stick-slip or
+the Coulomb spring of LAMMPS gran/hooke/history) and, with rotation, its rolling resistance.
+Materials picks the law of a material and hands it its constants; ContactForces.contact applies
+them to one contact, whatever the partner; _contact adds the contact's history record.
 The floor is a material of its own (index FLOOR); disc-disc contacts use index DISC; each
 distinct wall material has an index from FIRST_WALL_MATERIAL on. A wall is met like the floor
 (infinite mass, the disc's own mass in the laws) at the closest point of its segment, and so is
@@ -19,6 +17,7 @@ import taichi as ti
 
 from .. import laws
 from ..config import Material
+from . import law_funcs as lawf
 from .contacts import DYNAMIC, STATIC
 from .errors import ERR_CONTACT_OVERFLOW
 
@@ -26,17 +25,6 @@ DISC = 0
 FLOOR = 1
 FIRST_WALL_MATERIAL = 2
 N_MATERIALS = 16  # the disc's, the floor's and up to 14 distinct wall materials
-
-# the formulas of laws.py, compiled as Taichi funcs (one home for each, shared with the checks)
-_reduced_mass = ti.func(laws.reduced_mass)
-_normal_damping = ti.func(laws.normal_damping)
-_paper_tangential_damping = ti.func(laws.paper_tangential_damping)
-_static_rate = ti.func(laws.static_rate)
-_rotation_rate = ti.func(laws.rotation_rate)
-_effective_radius = ti.func(laws.effective_radius)
-_rolling_stiffness = ti.func(laws.rolling_stiffness)
-_rolling_inertia = ti.func(laws.rolling_inertia)
-_rolling_damping = ti.func(laws.rolling_damping)
 
 # the indices of laws.TANGENTIAL_LAWS and laws.ROLLING_LAWS
 STICK_SLIP, COULOMB_SPRING = (laws.TANGENTIAL_LAWS.index(n) for n in ("stick-slip", "coulomb-spring"))
@@ -85,115 +73,49 @@ class Materials:
         m_eff = m_i
         m_small = m_i
         if p == DISC:
-            m_eff = _reduced_mass(m_i, m_j)
+            m_eff = lawf.reduced_mass(m_i, m_j)
             m_small = ti.min(m_i, m_j)
-        return ti.Vector([_normal_damping(self.zeta[p], m_eff, self.k_n[p]), self.gamma_t_of(p, m_small)])
-
-    @ti.func
-    def normal(self, p, delta_n, v_n, gamma_n):
-        """(force applied, force for the friction cap)."""
-        f = self.k_n[p] * delta_n - gamma_n * v_n
-        cap = ti.max(f, 0.0)
-        if self.clip[p]:
-            f = cap
-        return f, cap
+        return ti.Vector([lawf.normal_damping(self.zeta[p], m_eff, self.k_n[p]), self.gamma_t_of(p, m_small)])
 
     @ti.func
     def gamma_t_of(self, p, m_small):
         g = self.gamma_t[p]
         if g < 0.0:
-            g = _paper_tangential_damping(m_small, self.k_t[p])
+            g = lawf.paper_tangential_damping(m_small, self.k_t[p])
         return g
 
     @ti.func
-    def tangential(self, p, v_t, f_cap, gamma_t, is_new, mode_old, delta_t_old, vt_prev, dt):
-        """The material's tangential law: (F_t, mode, delta_t)."""
-        f_t, mode, delta_t = 0.0, STATIC, 0.0
-        if self.law[p] == COULOMB_SPRING:
-            f_t, mode, delta_t = self.coulomb_spring(p, v_t, f_cap, gamma_t, is_new, delta_t_old, dt)
-        else:
-            f_t, mode, delta_t = self.stick_slip(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_t_old, vt_prev, dt)
-        return f_t, mode, delta_t
+    def normal(self, p, delta_n, v_n, gamma_n):
+        """The normal force of material p's law (laws.py)."""
+        return lawf.hooke_normal(delta_n, v_n, self.k_n[p], gamma_n, self.clip[p])
 
     @ti.func
-    def coulomb_spring(self, p, v_t, f_cap, gamma_t, is_new, xi_old, dt):
-        """The linear history spring of LAMMPS gran/hooke/history: F_t = -(k_t xi + gamma_t v_t);
-        above mu_s F_n, xi is rescaled so that |k_t xi + gamma_t v_t| = mu_s F_n. Returns
-        (F_t, mode, xi) with mode DYNAMIC while the cap acts, else STATIC."""
-        k_t = self.k_t[p]
-        xi = xi_old
-        if is_new:
-            xi = 0.0
-        xi += v_t * dt
-        f_t = -(k_t * xi + gamma_t * v_t)
-        cap = self.mu_s[p] * f_cap
-        mode = STATIC
-        if ti.abs(f_t) > cap:
-            scale = cap / ti.abs(f_t)
-            xi = (scale * (k_t * xi + gamma_t * v_t) - gamma_t * v_t) / k_t
-            f_t *= scale
-            mode = DYNAMIC
-        return f_t, mode, xi
+    def tangential(self, p, v_t, f_n, gamma_t, is_new, mode_old, delta_t_old, vt_prev, dt):
+        """Material p's tangential law (laws.py): (F_t, mode, delta_t)."""
+        f_t, mode, delta_t = 0.0, STATIC, 0.0
+        if self.law[p] == COULOMB_SPRING:
+            f_t, mode, delta_t = lawf.coulomb_spring(v_t, f_n, self.k_t[p], gamma_t, self.mu_s[p], dt, is_new,
+                                                 delta_t_old)
+        else:
+            f_t, mode, delta_t = lawf.stick_slip(v_t, f_n, self.k_t[p], gamma_t, self.mu_s[p], self.mu_d[p],
+                                             self.eps[p], dt, is_new, mode_old, delta_t_old, vt_prev)
+        return f_t, mode, delta_t
 
     @ti.func
     def rolling_torque(self, p, w_rel, r_eff, i_r, f_cap, spring_old, is_new, dt):
-        """Rolling resistance of one contact: (torque on i, the new spring torque, the slope
-        c = -dM/d omega_rel for the stability index). w_rel = omega_i - omega_j; the torque on
-        j is the opposite. constant: -mu_r R_eff F_n clamp(R_eff w_rel / eps, -1, 1);
-        elastic-plastic: M_k -= k_r w_rel dt capped at mu_r R_eff F_n, plus -C_r w_rel below the
-        cap (none at it)."""
-        law = self.rolling[p]
-        m_max = self.mu_r[p] * r_eff * f_cap
+        """Material p's rolling resistance (laws.py): (torque on i, the new spring torque, the
+        slope c = -dM/d omega_rel for the stability index). w_rel = omega_i - omega_j; the torque
+        on j is the opposite."""
         torque, spring, slope = 0.0, 0.0, 0.0
+        law = self.rolling[p]
         if law == ROLL_CONSTANT:
-            window = self.eps[p] / r_eff  # |omega_rel| below which the torque is linear
-            torque = -m_max * ti.min(ti.max(w_rel / window, -1.0), 1.0)
-            if ti.abs(w_rel) < window:
-                slope = m_max / window
+            torque, slope = lawf.rolling_constant(w_rel, r_eff, f_cap, self.mu_r[p], self.eps[p])
         elif law == ROLL_ELASTIC_PLASTIC:
-            k_r = _rolling_stiffness(self.k_n[p], self.mu_r[p], r_eff)
-            spring = spring_old
-            if is_new:
-                spring = 0.0
-            spring -= k_r * w_rel * dt
-            if ti.abs(spring) > m_max:
-                spring = m_max * ti.math.sign(spring)
-                torque = spring
-            else:
-                slope = _rolling_damping(self.eta_r[p], i_r, k_r)
-                torque = spring - slope * w_rel
+            k_r = lawf.rolling_stiffness(self.k_n[p], self.mu_r[p], r_eff)
+            torque, spring, slope = lawf.rolling_elastic_plastic(
+                w_rel, self.mu_r[p] * r_eff * f_cap, k_r, lawf.rolling_damping(self.eta_r[p], i_r, k_r), dt, is_new,
+                spring_old)
         return torque, spring, slope
-
-    @ti.func
-    def stick_slip(self, p, v_t, f_cap, gamma_t, is_new, mode_old, delta_t_old, vt_prev, dt):
-        """Stick-slip with the epsilon-criterion: (F_t, mode, delta_t)."""
-        eps = self.eps[p]
-        mode = mode_old
-        delta_t = delta_t_old
-        speed = ti.abs(v_t)
-        if is_new:
-            mode = STATIC if speed <= eps else DYNAMIC
-            delta_t = 0.0
-        elif mode == DYNAMIC:
-            if speed <= eps or v_t * vt_prev < 0.0:  # slowed down, or reversed across eps
-                mode = STATIC
-                delta_t = 0.0
-        elif speed > eps:
-            mode = DYNAMIC
-            delta_t = 0.0
-        f_t = 0.0
-        direction = ti.math.sign(v_t)
-        if mode == STATIC:
-            delta_t += v_t * dt
-            f_t = -(self.k_t[p] * delta_t + gamma_t * v_t)
-            if ti.abs(f_t) > self.mu_s[p] * f_cap:  # the total static force against mu_s
-                mode = DYNAMIC
-                delta_t = 0.0
-                if v_t == 0.0:
-                    direction = -ti.math.sign(f_t)
-        if mode == DYNAMIC:
-            f_t = -self.mu_d[p] * f_cap * direction
-        return f_t, mode, delta_t
 
 
 @ti.data_oriented
@@ -214,32 +136,38 @@ class ContactForces:
         self.floor = ti.field(ti.i32, shape=())  # 1: the floor y = 0 is there (domain.floor)
 
     @ti.func
-    def pair(self, p, n, delta_n, v_rel, damping, spin, is_new, mode_old, delta_old, vt_prev, dt):
-        """The laws of one contact of disc i with j at the predicted state (MODEL.md 2-4).
+    def contact(self, p, n, delta_n, v_rel, damping, spin, roll, is_new, mode_old, delta_old, vt_prev, spring_old, dt):
+        """The laws of one contact of disc i with a partner at the predicted state (docs/laws.md),
+        the same for every partner: a disc, a glued disc, the floor or a wall.
 
-        p: material (DISC, FLOOR or a wall's); n: unit normal from j to i; v_rel: v_i - v_j;
-        damping: the pair's (gamma_n, gamma_t) (Materials.damping); spin: R_i w_i + R_j w_j
-        (used with rotation). Returns the force on i, F_t, the new (mode, delta_t), v_t and F_n.
-        """
+        p: material (DISC, FLOOR or a wall's); n: unit normal from the partner to i; delta_n:
+        the overlap; v_rel: v_i - v_partner; damping: the pair's (gamma_n, gamma_t)
+        (Materials.damping); spin: R_i w_i + R_j w_j and roll: (omega_i - omega_j, R_eff, I_r),
+        used with rotation; the history (is_new, mode, delta_t, previous v_t, rolling spring).
+        Returns the force on i, F_t, the new mode and delta_t, v_t, F_n, and the rolling torque
+        on i, its new spring and its slope (for the stability index)."""
         mats = self.materials
         t = ti.Vector([-n[1], n[0]])
         v_n = v_rel.dot(n)
         v_t = v_rel.dot(t)
         if ti.static(self.rotation):
             v_t -= spin
-        gamma_n, gamma_t = damping[0], damping[1]
-        f_n, f_cap = mats.normal(p, delta_n, v_n, gamma_n)
-        f_t, mode, delta_t = mats.tangential(p, v_t, f_cap, gamma_t, is_new, mode_old, delta_old, vt_prev, dt)
-        return f_n * n + f_t * t, f_t, mode, delta_t, v_t, f_n
+        f_n = mats.normal(p, delta_n, v_n, damping[0])
+        f_t, mode, delta_t = mats.tangential(p, v_t, f_n, damping[1], is_new, mode_old, delta_old, vt_prev, dt)
+        torque_r, spring, slope_r = 0.0, 0.0, 0.0
+        if ti.static(self.rotation):
+            torque_r, spring, slope_r = mats.rolling_torque(p, roll[0], roll[1], roll[2], ti.max(f_n, 0.0),
+                                                            spring_old, is_new, dt)
+        return f_n * n + f_t * t, f_t, mode, delta_t, v_t, f_n, torque_r, spring, slope_r
 
     @ti.func
     def _contact(self, p, i, j, n, delta_n, v_rel, m_i, m_j, spin, roll, old, new, slot,
                  table: ti.template(), dt, owns):
-        """One contact of i with j (j = -1: floor) with its history record: read from buffer
-        `old`, and written (to i's slot `slot` of buffer `new`) only if `owns`. roll: (omega_i -
-        omega_j, R_eff, I_r) for the rolling resistance (with rotation). Returns the force on i,
-        F_t, whether the contact is static (1 or 0), its gamma_t and gamma_n (the static
-        contacts' share of the stability index), the rolling torque on i and its slope."""
+        """One contact of i with j (j = -1: floor, -2 - w: wall w) with its history record: read
+        from buffer `old`, and written (to i's slot `slot` of buffer `new`) only if `owns`.
+        Returns the force on i, F_t, whether the contact is static (1 or 0), its gamma_t and
+        gamma_n (the static contacts' share of the stability index), the rolling torque on i and
+        its slope."""
         q = table.find(old, i, j)
         is_new = q < 0
         mode_old = STATIC
@@ -262,15 +190,35 @@ class ContactForces:
                 spring_old = table.rolling[old, q]
         if damping[0] < 0.0:  # not kept, a new contact, or one restored from a snapshot
             damping = self.materials.damping(p, m_i, m_j)
-        f, f_t, mode, delta_t, v_t, f_n = self.pair(
-            p, n, delta_n, v_rel, damping, spin, is_new, mode_old, delta_old, vt_prev, dt)
-        torque_r, spring, slope_r = 0.0, 0.0, 0.0
-        if ti.static(self.rotation):
-            torque_r, spring, slope_r = self.materials.rolling_torque(
-                p, roll[0], roll[1], roll[2], ti.max(f_n, 0.0), spring_old, is_new, dt)
+        f, f_t, mode, delta_t, v_t, f_n, torque_r, spring, slope_r = self.contact(
+            p, n, delta_n, v_rel, damping, spin, roll, is_new, mode_old, delta_old, vt_prev, spring_old, dt)
         if owns and slot < table.max_contacts:
             table.write(new, i, slot, j, mode, delta_t, v_t, damping, has_spring, spring, f_n, f_t, delta_n)
         return f, f_t, ti.cast(mode == STATIC, ti.i32), damping[1], damping[0], torque_r, slope_r
+
+    @ti.func
+    def _boundary_contact(self, p, i, key, n, delta, v_rel, discs: ti.template(), table: ti.template(), old, new,
+                          slot, dt, f_i, tau_i, rate_i):
+        """Disc i's contact with the floor or a wall (key -1 or -2 - w): a partner of infinite
+        mass, met with i's own mass and radius. f_i, tau_i, rate_i: i's force, torque and C / dt
+        so far; returned with this contact's shares added (in the order a pair adds its own),
+        and 1 if the contact is static."""
+        r_i = discs.radius[i]
+        m_i = discs.contact_mass[i]
+        w_i = 0.0
+        roll = ti.Vector([0.0, 0.0, 0.0])
+        if ti.static(self.rotation):
+            w_i = discs.omega(i, dt)
+            roll = ti.Vector([w_i, r_i, lawf.rolling_inertia(discs.inertia[i], m_i, r_i)])
+        f, f_t, static, gamma_t, gamma_n, torque_r, slope_r = self._contact(
+            p, i, key, n, delta, v_rel, m_i, m_i, r_i * w_i, roll, old, new, slot, table, dt, True)
+        f_sum = f_i + f
+        tau_sum = tau_i + -r_i * f_t
+        rate_sum = rate_i + static * self._stability_rate(gamma_t, gamma_n, m_i)
+        if ti.static(self.rotation):
+            tau_sum += torque_r
+            rate_sum += slope_r / discs.inertia[i]
+        return f_sum, tau_sum, rate_sum, static
 
     @ti.func
     def evaluate(self, i, first, row, discs: ti.template(), grid: ti.template(), walls: ti.template(),
@@ -289,9 +237,6 @@ class ContactForces:
         v_i = discs.velocity(i, dt)
         r_i = discs.radius[i]
         m_i = discs.contact_mass[i]
-        w_i = 0.0
-        if ti.static(self.rotation):
-            w_i = discs.omega(i, dt)
         f_i = ti.Vector([0.0, 0.0])
         tau_i = 0.0
         rate_i = 0.0  # C_i / dt of i's static contacts
@@ -299,43 +244,24 @@ class ContactForces:
         slot = 0
         deepest = 0.0  # the largest overlap of i's contacts, and per smaller radius
         deepest_ratio = 0.0
-        # the floor y = 0
+        # the floor y = 0, then the walls near i (engine/walls.py), each a partner of infinite
+        # mass; wall w's key is -2 - w
         delta_f = r_i - x_i[1]
         if delta_f > 0.0 and self.floor[None]:
-            roll = ti.Vector([0.0, 0.0, 0.0])
-            if ti.static(self.rotation):
-                roll = ti.Vector([w_i, r_i, _rolling_inertia(discs.inertia[i], m_i, r_i)])
-            f, f_t, static, gamma_t, gamma_n, torque_r, slope_r = self._contact(
-                FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i, m_i, m_i, r_i * w_i, roll, old, new, slot,
-                table, dt, True)
-            f_i += f
-            tau_i += -r_i * f_t
-            rate_i += static * self._stability_rate(gamma_t, gamma_n, m_i)
-            if ti.static(self.rotation):
-                tau_i += torque_r
-                rate_i += slope_r / discs.inertia[i]
+            f_i, tau_i, rate_i, static = self._boundary_contact(
+                FLOOR, i, -1, ti.Vector([0.0, 1.0]), delta_f, v_i, discs, table, old, new, slot, dt, f_i, tau_i, rate_i)
             n_static_i += static
             slot += 1
             deepest = delta_f
             deepest_ratio = delta_f / r_i
-        # the walls near i (engine/walls.py), each like the floor; wall w's key is -2 - w
         if ti.static(walls.compiled_in):
             for k in range(walls.n_near[i]):
                 w = walls.near[i, k]
                 delta_w, n_w, p_w = walls.contact(w, x_i, r_i)
                 if delta_w > 0.0:
-                    roll = ti.Vector([0.0, 0.0, 0.0])
-                    if ti.static(self.rotation):
-                        roll = ti.Vector([w_i, r_i, _rolling_inertia(discs.inertia[i], m_i, r_i)])
-                    f, f_t, static, gamma_t, gamma_n, torque_r, slope_r = self._contact(
-                        walls.material[w], i, -2 - w, n_w, delta_w, v_i - walls.velocity_at(w, p_w), m_i,
-                        m_i, r_i * w_i, roll, old, new, slot, table, dt, True)
-                    f_i += f
-                    tau_i += -r_i * f_t
-                    rate_i += static * self._stability_rate(gamma_t, gamma_n, m_i)
-                    if ti.static(self.rotation):
-                        tau_i += torque_r
-                        rate_i += slope_r / discs.inertia[i]
+                    f_i, tau_i, rate_i, static = self._boundary_contact(
+                        walls.material[w], i, -2 - w, n_w, delta_w, v_i - walls.velocity_at(w, p_w), discs, table,
+                        old, new, slot, dt, f_i, tau_i, rate_i)
                     n_static_i += static
                     slot += 1
                     deepest = ti.max(deepest, delta_w)
@@ -366,8 +292,8 @@ class ContactForces:
                 if ti.static(self.rotation):
                     w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
                     if self.materials.rolling[DISC] != ROLL_NONE:  # else unused: spare the divisions
-                        roll = ti.Vector([w_a - w_b, _effective_radius(r_a, r_b), _reduced_mass(
-                            _rolling_inertia(discs.inertia[a], m_a, r_a), _rolling_inertia(discs.inertia[b], m_b, r_b))])
+                        roll = ti.Vector([w_a - w_b, lawf.effective_radius(r_a, r_b), lawf.reduced_mass(
+                            lawf.rolling_inertia(discs.inertia[a], m_a, r_a), lawf.rolling_inertia(discs.inertia[b], m_b, r_b))])
                 owns = a == i
                 f, f_t, static, gamma_t, gamma_n, torque_r, slope_r = self._contact(
                     DISC, a, b, n, reach - dist, discs.velocity(a, dt) - discs.velocity(b, dt), m_a, m_b,
@@ -410,7 +336,7 @@ class ContactForces:
     @ti.func
     def _stability_rate(self, gamma_t, gamma_n, m):
         """One static contact's share of C / dt for a disc of mass m (laws.py)."""
-        rate = _static_rate(gamma_t, gamma_n, m)
+        rate = lawf.static_rate(gamma_t, gamma_n, m)
         if ti.static(self.rotation):
-            rate += _rotation_rate(gamma_t, m)
+            rate += lawf.rotation_rate(gamma_t, m)
         return rate

@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 import taichi as ti
 
+from . import law_funcs as lawf
 from .forces import DISC, FLOOR
 from .state import INFINITE_MASS
 
@@ -155,20 +156,22 @@ class DiscPlacement:
             tau = 0.0
             x = d.position(i)
             v = ti.Vector([vel[k, 0], vel[k, 1]])
+            roll = ti.Vector([omega[k], r, lawf.rolling_inertia(d.inertia[i], m, r)])  # a partner of infinite mass
             if r - x[1] > 0.0 and self.forces.floor[None]:
-                fc, ft = self._new_contact_force(FLOOR, r - x[1], ti.Vector([0.0, 1.0]), v, m, m, r * omega[k], dt)
+                fc, tc = self._new_contact_force(FLOOR, r - x[1], ti.Vector([0.0, 1.0]), v, m, m, r, r * omega[k], roll,
+                                                 dt)
                 f += fc
-                tau += -r * ft
+                tau += tc
                 self._note_overlap(i, (r - x[1]) / r)
             if ti.static(walls.compiled_in):
                 for q in range(walls.n_near[i]):
                     w = walls.near[i, q]
                     delta_w, n_w, p_w = walls.contact(w, x, r)
                     if delta_w > 0.0:
-                        fc, ft = self._new_contact_force(walls.material[w], delta_w, n_w, v - walls.velocity_at(w, p_w),
-                                                         m, m, r * omega[k], dt)
+                        fc, tc = self._new_contact_force(walls.material[w], delta_w, n_w, v - walls.velocity_at(w, p_w),
+                                                         m, m, r, r * omega[k], roll, dt)
                         f += fc
-                        tau += -r * ft
+                        tau += tc
                         self._note_overlap(i, delta_w / r)
             self.force[i] = f
             self.torque[i] = tau
@@ -183,12 +186,14 @@ class DiscPlacement:
                         k = b - start
                         dist = ti.sqrt(dab.dot(dab))
                         v_b = ti.Vector([vel[k, 0], vel[k, 1]])
-                        w_a = d.omega(a, dt) * d.radius[a] if ti.static(self.rotation) else 0.0
-                        fc, ft = self._new_contact_force(DISC, reach - dist, dab / dist, v_b - d.velocity(a, dt),
-                                                         d.contact_mass[b], d.contact_mass[a],
-                                                         d.radius[b] * omega[k] + w_a, dt)
+                        m_a, m_b, r_a, r_b = d.contact_mass[a], d.contact_mass[b], d.radius[a], d.radius[b]
+                        w_a = d.omega(a, dt) if ti.static(self.rotation) else 0.0
+                        roll = ti.Vector([omega[k] - w_a, lawf.effective_radius(r_b, r_a), lawf.reduced_mass(
+                            lawf.rolling_inertia(d.inertia[b], m_b, r_b), lawf.rolling_inertia(d.inertia[a], m_a, r_a))])
+                        fc, tc = self._new_contact_force(DISC, reach - dist, dab / dist, v_b - d.velocity(a, dt),
+                                                         m_b, m_a, r_b, r_b * omega[k] + w_a * r_a, roll, dt)
                         self.force[b] += fc
-                        self.torque[b] += -d.radius[b] * ft
+                        self.torque[b] += tc
                         self._note_overlap(b, (reach - dist) / ti.min(d.radius[a], d.radius[b]))
         g = self.params._gravity[None]
         for i in range(start, n):
@@ -210,8 +215,12 @@ class DiscPlacement:
             self.deepest_disc[None] = i
 
     @ti.func
-    def _new_contact_force(self, p, delta_n, n, v_rel, m_i, m_j, spin, dt):
-        """Force on a disc from a contact that starts now, and its F_t (for the torque)."""
-        f, f_t, _mode, _delta_t, _v_t, _f_n = self.forces.pair(
-            p, n, delta_n, v_rel, self.forces.materials.damping(p, m_i, m_j), spin, True, 0, 0.0, 0.0, dt)
-        return f, f_t
+    def _new_contact_force(self, p, delta_n, n, v_rel, m_i, m_j, r_i, spin, roll, dt):
+        """Force and torque on a disc of radius r_i from a contact that starts now (the contact
+        function of a force evaluation, forces.py, with no history)."""
+        f, f_t, _mode, _delta_t, _v_t, _f_n, torque_r, _spring, _slope = self.forces.contact(
+            p, n, delta_n, v_rel, self.forces.materials.damping(p, m_i, m_j), spin, roll, True, 0, 0.0, 0.0, 0.0, dt)
+        tau = -r_i * f_t
+        if ti.static(self.rotation):
+            tau += torque_r
+        return f, tau
