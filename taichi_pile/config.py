@@ -24,7 +24,7 @@ import numpy as np
 
 from . import geometry, laws
 from .io.toml import read_toml, write_toml
-from .laws import C_REFUSE, CLIPPED_MIN_RESTITUTION, MIN_STEPS_PER_COLLISION
+from .laws import C_REFUSE, CLIPPED_MIN_RESTITUTION
 
 
 class ConfigError(ValueError):
@@ -831,12 +831,8 @@ class Config:
 def check_time_step(cfg: Config) -> laws.TimeStepReport:
     """Refuse a dt that is unstable or unresolved for one contact (at validation)."""
     rep = laws.time_step_report(cfg)
-    if rep.steps_per_collision < MIN_STEPS_PER_COLLISION or rep.c_single > C_REFUSE:
-        why = (
-            f"only {rep.steps_per_collision:.1f} steps per collision (at least {MIN_STEPS_PER_COLLISION})"
-            if rep.steps_per_collision < MIN_STEPS_PER_COLLISION
-            else f"one static contact has stability index C = {rep.c_single:.3f} (at most {C_REFUSE})"
-        )
+    why = laws.time_step_problem(rep)
+    if why:
         _fail(
             "dt",
             f"dt = {cfg.dt:g} s is refused: {why}; the shortest collision time is "

@@ -31,7 +31,7 @@ import warnings
 import numpy as np
 import taichi as ti
 
-from .. import processes
+from .. import laws, processes
 from ..config import Config, warn_worst_case
 from ..io.snapshot import Contacts, Snapshot
 from ..laws import C_REFUSE, C_WARN
@@ -79,6 +79,8 @@ class Simulation:
         self._steps = 0
         self._warned_c = False
         self._profiler = None
+        self._disc_sizes = None  # ((radius, mass) of the lightest moving disc, of the heaviest)
+        self._has_glued = False
 
         self.errors = ErrorRecord()
         self.discs = DiscState(self.capacity)
@@ -143,6 +145,8 @@ class Simulation:
         self._set_parameters(cfg)
         self._steps = 0
         self._warned_c = False
+        self._disc_sizes = None
+        self._has_glued = False
         self._kernel_clear()
         self.discs.count = 0
         self.walls.clear()
@@ -224,6 +228,9 @@ class Simulation:
         for name, v in (("omega", omega), ("remove_at", remove_at)):
             if not isinstance(v, (int, float)) or isinstance(v, bool) or math.isnan(v) or (name == "omega" and math.isinf(v)):
                 raise ValueError(f"{key}.{name}: must be a finite number{' or inf' if name == 'remove_at' else ''}, got {v!r}")
+        if remove_at <= self.time:  # a wall removed before now would never be there
+            raise ValueError(f"{key}.remove_at: must be later than now (t = {self.time:g} s), or inf for a wall "
+                             f"that stays; got {remove_at!r}")
         w = self.walls.add(a, b, self._material_index(material, key), velocity, centre, float(omega),
                            float(remove_at), self.time)
         self.grid.rebuild_requested[None] = 1  # the discs' wall lists must include it
@@ -238,6 +245,7 @@ class Simulation:
             if FIRST_WALL_MATERIAL + len(self._wall_materials) >= N_MATERIALS:
                 raise ValueError(f"{key}.material: at most {N_MATERIALS - FIRST_WALL_MATERIAL} distinct "
                                  f"wall materials in one world")
+            self._check_time_step(f"{key}.material", extra_fixed=(mat,))
             self._wall_materials.append(mat)
             self.materials.set(FIRST_WALL_MATERIAL + len(self._wall_materials) - 1, mat)
         return FIRST_WALL_MATERIAL + self._wall_materials.index(mat)
@@ -288,9 +296,45 @@ class Simulation:
                 f"larger deposition.n_discs"
             )
         if count:
+            self._note_disc_sizes(arrays, "masses" if masses is not None else "radii")
             self.placement.add(start, arrays)
             self._check()
         return np.arange(start, start + count)
+
+    def _note_disc_sizes(self, arrays: dict, key: str) -> None:
+        """Take the new discs' smallest and largest mass into the world's and refuse them (a
+        ValueError naming `key`) if dt is then unstable or unresolved for one of their contacts,
+        as the configuration's check refuses its own sizes (laws.time_step_problem)."""
+        moving = arrays["frozen"] == 0
+        self._has_glued = self._has_glued or not moving.all()
+        if not moving.any():
+            return
+        r, m = arrays["radii"][moving], arrays["masses"][moving]
+        small, big = (float(r[m.argmin()]), float(m.min())), (float(r[m.argmax()]), float(m.max()))
+        before = self._disc_sizes
+        if before is not None:
+            small, big = min(before[0], small, key=lambda d: d[1]), max(before[1], big, key=lambda d: d[1])
+        self._disc_sizes = (small, big)
+        try:
+            self._check_time_step(key)
+        except ValueError:
+            self._disc_sizes = before
+            raise
+
+    def _check_time_step(self, key: str, extra_fixed: tuple = ()) -> None:
+        """Refuse (ValueError naming `key`) a world whose discs, floor and walls make dt unstable
+        or unresolved for one contact (laws.time_step_problem)."""
+        if self._disc_sizes is None:
+            return
+        cfg = self.cfg
+        glued = (cfg.material,) if self._has_glued else ()  # a glued disc: the discs' material, infinite mass
+        fixed = (cfg.floor_material, *glued, *self._wall_materials, *extra_fixed)
+        rep = laws.discs_time_step_report(cfg.material, fixed, cfg.dt, cfg.rotation, *self._disc_sizes)
+        why = laws.time_step_problem(rep)
+        if why:
+            raise ValueError(f"{key}: with discs of {self._disc_sizes[0][1]:.3g} to {self._disc_sizes[1][1]:.3g} kg, "
+                             f"dt = {cfg.dt:g} s is refused: {why}; the shortest collision time is "
+                             f"{rep.collision_time:.4e} s and the largest dt allowed is {rep.dt_max:.3e} s")
 
     def restore_contacts(self, contacts) -> None:
         """Give the discs the contact records of a snapshot (tp.Contacts: owner i, partner j,
@@ -647,9 +691,7 @@ class Simulation:
         the state is then the one of the step that failed (in parallel mode: up to 256 steps
         later, since the error is read back every 256 steps).
         """
-        steps = int(steps)
-        if steps < 0:
-            raise ValueError(f"steps: must be >= 0, got {steps}")
+        steps = _whole_steps(steps)
         if steps == 0 or self.n_discs == 0:
             self._steps += steps
             return
@@ -695,6 +737,17 @@ class Simulation:
                 if (k + 1) % check_every == 0 and self.errors.code[None] != 0:
                     break
         self._check()
+
+    def advance_time(self, seconds: float) -> int:
+        """Advance the steps that cover `seconds` of simulated time (a whole number of dt: the
+        time over dt, rounded up unless it is a whole number to round-off) and return them."""
+        if isinstance(seconds, bool) or not isinstance(seconds, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(seconds) or seconds < 0:
+            raise ValueError(f"seconds: must be a finite time >= 0 (s), got {seconds!r}")
+        ratio = float(seconds) / self.dt
+        steps = round(ratio) if abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio) else math.ceil(ratio)
+        self.advance(steps)
+        return steps
 
     @property
     def stepping_threads(self) -> int:
@@ -928,6 +981,18 @@ def _glued(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """The positions (G, 2) and radii (G,) of the configured glued discs."""
     positions, radii = cfg.glued_discs
     return np.asarray(positions, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float).reshape(-1)
+
+
+def _whole_steps(steps) -> int:
+    """A step count as an int: a whole number >= 0 (an integral float is taken), else a
+    ValueError naming `steps`."""
+    ok = isinstance(steps, (int, np.integer)) and not isinstance(steps, bool)
+    if isinstance(steps, (float, np.floating)) and math.isfinite(steps) and float(steps).is_integer():
+        ok = True
+    if not ok or steps < 0:
+        raise ValueError(f"steps: must be a whole number of time steps >= 0, got {steps!r} "
+                         f"(advance_time(seconds) takes a time)")
+    return int(steps)
 
 
 def _pair(value, key: str) -> tuple[float, float]:
