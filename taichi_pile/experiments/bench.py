@@ -13,6 +13,7 @@ Where the serial kernel steps its lanes on two threads, the bed is timed again o
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import tempfile
 import time
@@ -166,6 +167,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="10,000 discs only")
     p.add_argument("--profile", action="store_true", help="also time each phase of a step")
     p.add_argument("--paper", action="store_true", help="also time the paper run whole (minutes)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="CPU threads for Taichi's pool and the serial kernel's lanes (default: all cores, "
+                        "the lanes' threads measured)")
+    p.add_argument("--bed-only", action="store_true", help="the dense bed alone: no free-flight rows")
+    p.add_argument("--json", metavar="FILE", default=None, help="also write the dense-bed rows to FILE as JSON")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -180,8 +186,12 @@ def run(args: argparse.Namespace) -> int:
 
     warnings.simplefilter("ignore", tp.StabilityWarning)
     warnings.simplefilter("ignore", RuntimeWarning)  # the bed's rest overlaps and stability notes
-    arch = tp.init()
+    if args.threads is not None and args.threads < 1:
+        raise SystemExit(f"--threads: must be >= 1, got {args.threads}")
+    arch = tp.init(threads=args.threads)
     threads = _threads()
+    lane_threads = None if args.threads is None else min(args.threads, LANES)
+    rows = []
     sizes = [10_000] if args.quick else [int(float(s)) for s in args.sizes.split(",")]
     modes = args.modes.split(",")
     print(f"taichi-pile engine benchmark: arch = {arch}, f64, threads = {threads}")
@@ -192,16 +202,20 @@ def run(args: argparse.Namespace) -> int:
     for n in sizes:
         steps = STEPS.get(n, max(10, int(2e7 / n)))
         for mode in modes:
-            r = measure_bed(n, mode, steps, profile=args.profile)
+            r = measure_bed(n, mode, steps, profile=args.profile, lane_threads=lane_threads)
             _print_row(r, str(r["threads"]))
+            rows.append(r)
             if args.profile:
                 _print_profile(r)
-            if mode == "serial" and r["threads"] == LANES:  # what the second core is worth
+            if mode == "serial" and r["threads"] == LANES and args.threads is None:  # what the second core is worth
                 one = measure_bed(n, mode, steps, lane_threads=1)
                 _print_row(one, str(one["threads"]))
+                rows.append(one)
                 print(f"{'':<12} {'':>9} the serial kernel on {LANES} threads: {r['rate'] / one['rate']:.2f}x "
                       f"its rate on one")
-    for mode in modes:
+    if args.json:
+        Path(args.json).write_text(json.dumps([{k: v for k, v in r.items() if k != "profile"} for r in rows]))
+    for mode in () if args.bed_only else modes:
         r = measure_free_flight(10_000, mode, 2000)
         _print_row(r, str(r["threads"]), label="free flight")
     if args.paper:
