@@ -16,6 +16,7 @@ ERR_CONTACT_OVERFLOW = 2
 ERR_STABILITY = 3
 ERR_NON_FINITE = 4
 ERR_WALL_OVERFLOW = 5
+ERR_LANES_STALLED = 6
 
 
 class SimulationError(RuntimeError):
@@ -88,5 +89,12 @@ def kernel_error(code: int, disc: int, value: float, *, where: str, n_static: in
             f"disc {disc} {where}: its position is no longer finite (y = {value}); the "
             f"integration blew up: lower dt, or check the materials (stiffness, damping) and the "
             f"discs' initial state"
+        )
+    if code == ERR_LANES_STALLED:
+        return SimulationError(
+            f"{where}: the serial kernel's two lanes did not meet (meeting {int(value)} of the launch): "
+            f"Taichi's runtime did not run them side by side, and the state is left mid-step. "
+            f"Start again with Simulation.lane_threads = 1 (one thread, the same numbers) or "
+            f"numerics.kernel_mode = \"parallel\""
         )
     return SimulationError(f"unknown kernel error {code} for disc {disc} {where}")

@@ -20,10 +20,13 @@ barrier between phases (`meet`): a counter each lane increments, then watches. I
 three or four meetings of a step cost about 1 us on this 2-core machine), since a sleeping
 wait would cost a wake-up each time, so it needs both lanes running at once:
 Simulation.advance uses two threads only on the CPU, where Taichi's pool has two threads and
-this process may run on two CPUs.
+this process may run on two CPUs. Should the runtime ever not run them side by side, a wait
+ends after SPIN_LIMIT turns with an error (SimulationError) instead of hanging.
 """
 
 import taichi as ti
+
+from .errors import ERR_LANES_STALLED
 
 LANES = 2
 # The lanes run on two threads from this many discs on, and from this many the discs are
@@ -37,6 +40,12 @@ LANES_FROM = 1_000
 # deepest overlap so far, the floor's flag...) would be taken from the working lane each time,
 # which made two lanes on the settled paper pile no faster than one.
 PAD = 16
+# A lane waiting at a meeting gives up after this many turns of its spin (a minute or so; the
+# longest legitimate wait is the other lane's share of a phase, milliseconds) and records
+# ERR_LANES_STALLED: the meetings rest on Taichi's runtime running the two tasks of one loop at
+# once, which it does (taichi 1.7) but does not promise. A stalled pair of lanes then fails
+# loudly instead of hanging. A run-time field, so that a test can make it short.
+SPIN_LIMIT = 1 << 32
 
 
 def cut_in_two(n):
@@ -52,7 +61,10 @@ _cut_in_two = ti.func(cut_in_two)  # the same rule in a kernel, as laws.py's for
 
 @ti.data_oriented
 class Lanes:
-    def __init__(self):
+    def __init__(self, errors):
+        self.errors = errors
+        self.spin_limit = ti.field(ti.i64, shape=())
+        self.spin_limit[None] = SPIN_LIMIT
         self.arrived = ti.field(ti.i32, shape=3 * PAD)  # [PAD]: meetings x lanes so far in this launch
         # rebuild requests of this step: each lane's discs (one that moved its margin), the walls
         # (one that moved skin/2); read by both lanes after a meeting, cleared after the next
@@ -64,10 +76,16 @@ class Lanes:
     @ti.func
     def meet(self, meetings):
         """Wait until both lanes have arrived here `meetings` times in this launch (arrived is
-        cleared when the launch starts). An atomic read each turn: a plain one could be hoisted."""
+        cleared when the launch starts). An atomic read each turn: a plain one could be hoisted.
+        After spin_limit turns the wait ends with ERR_LANES_STALLED recorded."""
         ti.atomic_add(self.arrived[PAD], 1)
+        limit = self.spin_limit[None]
+        spins = ti.cast(0, ti.i64)
         while ti.atomic_add(self.arrived[PAD], 0) < LANES * meetings:
-            pass
+            spins += 1
+            if spins >= limit:
+                self.errors.record(ERR_LANES_STALLED, -1, ti.cast(meetings, ti.f64))
+                break
 
     # `two` below: a compile-time bool, cut_in_two(n) as the caller knows it (the serial
     # kernel is compiled once for each); False: lane 0 has the whole world.

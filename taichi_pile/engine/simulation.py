@@ -97,7 +97,7 @@ class Simulation:
         self.forces = ContactForces(self.materials, cfg.rotation, blocks=parallel)
         # the serial kernel's lanes (lanes.py), the renumbering for them (order.py); the
         # parallel kernel's sums use row 0 alone
-        self.lanes = Lanes()
+        self.lanes = Lanes(self.errors)
         self.order = None if parallel else DiscOrder(self.capacity, cfg.rotation)
         self._dt = ti.field(ti.f64, shape=())
         self._gravity = ti.Vector.field(2, ti.f64, shape=())
