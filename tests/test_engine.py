@@ -423,16 +423,11 @@ def test_reruns_are_bit_identical_on_a_dense_bed(make_sim, mode):
         assert np.array_equal(runs[0].contacts.delta_t, other.contacts.delta_t)
 
 
-def test_the_serial_kernels_lanes_give_the_same_state_on_one_thread_and_on_two(make_sim, monkeypatch):
+def test_the_serial_kernels_lanes_give_the_same_state_on_one_thread_and_on_two(make_sim):
     """The serial kernel cuts every phase into two lanes (engine/lanes.py), which one thread runs
     in turn or two threads side by side: a falling, settling block of 1,000 discs between a
     fixed and a moving wall comes out the same to the last bit either way, rebuilds and all;
-    and so it does when advance() chooses (lane_threads None), here trying the slower choice
-    after every launch of the faster (lane_threads.py), so that it changes many times."""
-    from taichi_pile.engine import lane_threads
-
-    for name, value in (("SHARED_BELOW", 3.0), ("PROBE_EVERY_S", 0.01), ("PROBE_S", 0.01), ("CHUNK_S", 0.02)):
-        monkeypatch.setattr(lane_threads, name, value)
+    lane_threads None steps on two threads on this 2-CPU machine."""
     runs = []
     for threads in (1, 2, None):
         sim = make_sim(config(), capacity=1024)
@@ -440,9 +435,7 @@ def test_the_serial_kernels_lanes_give_the_same_state_on_one_thread_and_on_two(m
         sim.add_wall((-0.06, 0.0), (-0.06, 1.0))
         sim.add_wall((3.3, 0.0), (3.3, 1.0), velocity=(-0.3, 0.0))  # pushes the block from 0.17 s on
         runs.append((settled_block(sim, 1000, steps=30000), sim.neighbour_builds, int(sim.lanes.split[None])))
-        if threads is not None:
-            assert sim.stepping_threads == threads  # this machine has the two CPUs for the lanes
-    assert min(sim._lane_threads.launches.values()) >= 5  # the measured run changed many times
+        assert sim.stepping_threads == (threads or 2)  # this machine has the two CPUs for the lanes
     (one, builds_one, split_one) = runs[0]
     assert len(one.contacts) > 200 and np.count_nonzero(one.contacts.j <= -2) > 0  # the walls are met
     for other, builds, split in runs[1:]:

@@ -10,7 +10,7 @@ Two ways to run the same phases (numerics.kernel_mode): "serial" runs `steps` ti
 one kernel launch with serial loops (small systems on the CPU: a launch costs ~100 us, a step of
 600 discs a few us; half neighbour lists, each pair once), from 1,000 discs on every phase cut
 into two lanes that two CPU threads run side by side, with the same numbers as one thread
-(lanes.py; one thread or two as measured the faster: lane_threads.py), the discs renumbered in
+(lanes.py; two threads where the CPUs allow, Simulation.lane_threads), the discs renumbered in
 space for them (order.py); "parallel" launches one kernel a step
 (two with a rebuild) whose phases are parallel loops (large systems, GPUs); its force phase
 runs blocks of consecutive discs, a thread a block, with the lists of grid.py: a pair within a
@@ -25,7 +25,6 @@ laws.py, the neighbour search in grid.py, the walls in walls.py, the error messa
 
 
 import math
-import time
 import warnings
 
 import numpy as np
@@ -42,7 +41,6 @@ from .errors import (ERR_NON_FINITE, ERR_STABILITY, CapacityError, ErrorRecord, 
 from .forces import DISC, FIRST_WALL_MATERIAL, FLOOR, N_MATERIALS, ContactForces, Materials
 from .grid import NeighbourGrid
 from .integrator import GEAR_COEFFICIENTS, GEAR_VALUES, gear_correct, gear_predict
-from .lane_threads import LaneThreads
 from .lanes import LANES, PAD, Lanes, cut_in_two
 from .order import DiscOrder
 from .placement import DiscPlacement, disc_arrays
@@ -109,7 +107,6 @@ class Simulation:
                                        self, cfg.rotation)
         self.readback = Readback(self.discs, self.table)
         self._lane_threads_fixed: int | None = None
-        self._lane_threads = LaneThreads()
         self._set_parameters(cfg)
         self._add_configured_boundaries(cfg)
 
@@ -698,21 +695,14 @@ class Simulation:
         walls = self._kernel_walls()
         if self.kernel_mode == "serial":
             two = cut_in_two(self.n_discs)
-            can_pair = self._lanes_can_pair()
+            threads = self.stepping_threads  # the lanes' threads: by the world and the CPUs, never timed
             done = 0
             while done < steps:  # chunks keep the i32 step count and each launch bounded
                 chunk = min(steps - done, 1 << 20)
-                threads = 1
-                if can_pair:  # one thread or two, timed for the choice between them
-                    threads, chunk = self._lane_threads_next(chunk)
-                    t0, cpu0 = time.perf_counter(), time.process_time()
                 if threads == LANES:
                     k = int(self._kernel_steps_lanes(chunk, walls))
                 else:
                     k = int(self._kernel_steps_serial(chunk, walls, two))
-                if can_pair:
-                    self._lane_threads.record(threads, self.n_discs, k, time.perf_counter() - t0,
-                                              time.process_time() - cpu0)
                 done += k
                 self._steps += k
                 if k < chunk:  # stopped by an error in its last step, whose forces were not recorded
@@ -751,30 +741,31 @@ class Simulation:
 
     @property
     def stepping_threads(self) -> int:
-        """The CPU threads advance() steps on now: for the serial kernel's lanes from
-        lanes.LANES_FROM discs on (where the CPU allows) two or one, whichever advance has
-        measured the faster (lane_threads.py), else one; the parallel kernel's all of Taichi's
-        pool (0 on a GPU)."""
+        """The CPU threads advance() steps on now: the serial kernel's lanes (from
+        lanes.LANES_FROM discs on) on two where Taichi's pool has two threads and this process
+        may run on two CPUs, unless lane_threads says otherwise, else one; the parallel
+        kernel's all of Taichi's pool (0 on a GPU). Chosen by the world and the machine alone,
+        never by timing it: the numbers are the same either way."""
         if self.arch != "cpu":
             return 0
         if self.kernel_mode == "serial":
             if not self._lanes_can_pair():
                 return 1
-            return self.lane_threads or self._lane_threads.faster()
+            return self._lane_threads_fixed or LANES
         return runtime.cpu_threads()
 
     @property
     def lane_threads(self) -> int | None:
         """The threads of the serial kernel's lanes (from lanes.LANES_FROM discs on, where two
-        CPUs can run them): None (the default) steps with whichever of one and two advance()
-        measures the faster (engine/lane_threads.py); 1 or 2 fixes it. The numbers are the
-        same either way."""
+        CPUs can run them): None (the default) steps them on two; 1 runs them in turn on one
+        thread, e.g. beside another busy process, whose CPU the two spinning lanes would share
+        (2 fixes two). The numbers are the same either way."""
         return self._lane_threads_fixed
 
     @lane_threads.setter
     def lane_threads(self, value) -> None:
         if value is not None and (isinstance(value, bool) or value not in (1, 2)):
-            raise ValueError(f"lane_threads: must be None (measured), 1 or 2; got {value!r}")
+            raise ValueError(f"lane_threads: must be None (two where the CPUs allow), 1 or 2; got {value!r}")
         self._lane_threads_fixed = value
 
     def _lanes_can_pair(self) -> bool:
@@ -782,13 +773,6 @@ class Simulation:
         two threads in Taichi's pool and two CPUs for this process, from LANES_FROM discs on."""
         return (self.arch == "cpu" and cut_in_two(self.n_discs) and runtime.cpu_threads() >= LANES
                 and processes.usable_cpus() >= LANES)
-
-    def _lane_threads_next(self, steps: int) -> tuple[int, int]:
-        """(threads, steps) of the next launch of the lanes: the measured choice, or
-        lane_threads where it is set (then the whole of `steps`)."""
-        if self._lane_threads_fixed is not None:
-            return self._lane_threads_fixed, steps
-        return self._lane_threads.next_launch(self.n_discs, steps)
 
     @ti.kernel
     def _kernel_forget_forces(self):
