@@ -1,5 +1,6 @@
 """Contacts and forces: coordination, sticking and sliding, the normal-force distribution, the
-orientation of contact normals and the fabric tensor, and the load on the floor."""
+orientation of contact normals and the fabric tensor. The load on the floor is in
+base_pressure.py."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..io.snapshot import Snapshot
+from .base_pressure import floor_pressure  # noqa: F401 - it lived here; its home is base_pressure
 from .context import PileContext
 
 
@@ -121,37 +123,3 @@ def fabric_tensor(snap: Snapshot, weight: str | None = None) -> dict[str, Any]:
     a = 2.0 * (ev[1] - ev[0]) / (ev[1] + ev[0])
     direction = math.degrees(math.atan2(vec[1, 1], vec[0, 1])) % 180.0
     return {"tensor": F.tolist(), "anisotropy": float(a), "direction": float(direction)}
-
-
-def floor_pressure(snap: Snapshot, bin_width: float | None = None, centre: float | None = None,
-                   ctx: PileContext | None = None) -> dict[str, Any]:
-    """Normal force on the floor per unit length along x (N/m), in bins of `bin_width`
-    (default: one mean diameter of the pile). centre: the x of the apex (default: the middle of
-    the pile's top, where the envelope exceeds 90 % of the height). Reports the profile, the
-    total (the weight carried by the floor), the maximum and where, and
-    dip_ratio = p(centre) / max(p) on a 3-bin moving average (below 1: a stress dip)."""
-    ctx = PileContext.of(snap) if ctx is None else ctx
-    c = snap.contacts
-    fl = c.j == -1  # the floor itself, not the walls
-    pile = ctx.pile
-    if not fl.any() or not pile.any():
-        return {"x": [], "pressure": [], "total": 0.0, "max": math.nan, "x_max": math.nan,
-                "centre": math.nan, "dip_ratio": math.nan}
-    xi = snap.position[c.i[fl].astype(np.int64), 0].astype(float)
-    fn = np.asarray(c.normal_force, dtype=float)[fl]
-    w = float(bin_width) if bin_width else 2.0 * float(np.mean(snap.radius[pile]))
-    if centre is None:
-        s = ctx.surface
-        top = s.xs[s.h >= 0.9 * s.height]
-        centre = 0.5 * (top.min() + top.max())
-    k0 = math.floor((xi.min() - centre) / w - 0.5)
-    k1 = math.ceil((xi.max() - centre) / w + 0.5)
-    edges = centre + w * (np.arange(k0, k1 + 1) + 0.5)  # a bin centred on the apex
-    p, _ = np.histogram(xi, bins=edges, weights=fn)
-    p = p / w
-    xc = 0.5 * (edges[1:] + edges[:-1])
-    smooth = np.convolve(p, np.ones(3) / 3.0, mode="same")
-    kc = int(np.argmin(np.abs(xc - centre)))
-    return {"x": xc.tolist(), "pressure": p.tolist(), "total": float(fn.sum()),
-            "max": float(smooth.max()), "x_max": float(xc[int(np.argmax(smooth))]), "centre": float(centre),
-            "dip_ratio": float(smooth[kc] / smooth.max()) if smooth.max() > 0 else math.nan}
