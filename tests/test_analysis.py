@@ -485,13 +485,14 @@ def test_analyze_run_json_table_and_figures(tmp_path):
     assert "angle of repose left" in table and "packing fraction" in table
     assert len(an.format_table([res, res]).splitlines()[0].split()) >= 3
     out = an.write_analysis(run)
-    assert out["files"] == [str(tmp_path / "analysis.json")]
+    stress_files = ["stress.npz", "stress_field.npz", "base_pressure.csv"]
+    assert out["files"] == [str(tmp_path / n) for n in ["analysis.json", *stress_files]]
     assert json.loads((tmp_path / "analysis.json").read_text()) == out["results"]
     figures = write_figures(run.final, out["results"], tmp_path)
     names = sorted(pth.name for pth in figures)
     assert names == ["analysis_angle.png", "analysis_events.png", "analysis_forces.png", "analysis_rose.png"]
     assert all((tmp_path / n).stat().st_size > 1000 for n in names)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["analysis.json", *names]  # no temporary left
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["analysis.json", *stress_files, *names])  # no temporary left
 
 
 def test_schema_paths_and_a_shared_context():

@@ -50,6 +50,8 @@ def test_analyze_and_still(tiny_run, capsys):
     final = json.loads((work / "runs/tiny/analysis.json").read_text())["final"]
     assert final["n_discs"] == 6 and final["n_pile"] + final["n_apart"] == 6
     assert final["time"] == pytest.approx(tp.load_run(work / "runs/tiny").final.time)
+    assert all((work / "runs/tiny" / name).stat().st_size > 0
+               for name in ("stress.npz", "stress_field.npz", "base_pressure.csv"))
     assert main(["still", str(work / "runs/tiny"), "--out", str(work / "s.png"), "--width", "320"]) == 0
     assert iio.imread(work / "s.png").shape[1] == 320
 

@@ -4,6 +4,7 @@ analytic number with its tolerance. The static states are small simulations run 
 
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -229,3 +230,28 @@ def test_box_vertical_stress_carries_the_weight_above(box):
         assert through[k] == pytest.approx(above - held, abs=2e-3 * _weight(box))
         if 2 * w < y < top - 2 * w:
             assert through[k] / width == pytest.approx(rho_b * G * (top - y), rel=0.02)
+
+
+def test_analyze_writes_the_stress_files_and_reports_the_dip(heap, tmp_path):
+    """write_stress_files: stress.npz holds analysis.stress, stress_field.npz integrates to
+    the mass (1e-3), base_pressure.csv's binned and smoothed profiles both integrate to the
+    floor's load (1e-9 and 1e-3: the smoothed one is sampled at the bins); analyze reports
+    the load over the weight (1 to 1e-5 at rest) and the dip in its schema."""
+    files = an.write_stress_files(heap, tmp_path)
+    assert [Path(f).name for f in files] == list(an.STRESS_FILES)
+    with np.load(tmp_path / "stress.npz") as z:
+        assert np.array_equal(z["stress"], an.stress(heap))
+    with np.load(tmp_path / "stress_field.npz") as z:
+        area = (z["x"][1] - z["x"][0]) * (z["y"][1] - z["y"][0])
+        assert z["density"].sum() * area == pytest.approx(heap.mass.sum(), rel=1e-3)
+    table = np.loadtxt(tmp_path / "base_pressure.csv", delimiter=",", skiprows=2)
+    dx = table[1, 0] - table[0, 0]
+    load = heap.contacts.normal_force[heap.contacts.j == -1].sum()
+    assert table[:, 1].sum() * dx == pytest.approx(load, rel=1e-9)
+    assert table[:, 3].sum() * dx == pytest.approx(load, rel=1e-3)
+    res = an.analyze(heap)
+    assert res["base_pressure"]["load_over_weight"] == pytest.approx(1.0, abs=1e-5)
+    cols = an.result_columns({"final": res})
+    assert cols["dip_ratio"] == res["base_pressure"]["dip_ratio"] and 0 < cols["dip_ratio"] <= 1
+    assert set(res["base_pressure"]["sensitivity"]) == {"1d", "2d", "3d", "5d"}
+    assert cols["mean_pressure"] > 0

@@ -108,5 +108,6 @@ def test_result_columns_are_the_analysis_schema():
         "angle_right", "angle_right_err", "angle_mean", "packing_fraction", "psi6", "psi6_core",
         "coordination", "coordination_core", "floor_contacts", "rattler_fraction", "static_fraction",
         "fabric_anisotropy", "fabric_direction", "force_std", "floor_dip_ratio",
-        "n_avalanches", "n_landslides", "n_rearrangements", "n_craters", "wall_time",
+        "n_avalanches", "n_landslides", "n_rearrangements", "n_craters",
+        "dip_ratio", "dip_ratio_1d", "dip_ratio_3d", "dip_ratio_5d", "load_over_weight", "mean_pressure", "wall_time",
     ]

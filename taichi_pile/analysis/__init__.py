@@ -39,6 +39,7 @@ from .report import (FIELDS, SCHEMA, TABLE, Field, aggregate, analyze, analyze_r
                      write_analysis)
 from .silo import (STEADY_RANGE, BeverlooFit, DischargeRate, Orifice, SiloDischarge, SteadyRate, discharge,
                    discharge_rate, fit_beverloo, steady_rate)
+from .stress_files import STRESS_FILES, stress_summary, write_stress_files
 from .stress import ContactGeometry, contact_geometry, disc_areas, principal_stresses, pressure, stress, total_virial
 from .surface import closed_profile, depth_below_surface, eroded_profile, opened_profile, surface
 

@@ -24,10 +24,13 @@ from .context import PileContext
 from .events import COUNTED_KINDS, EventParams, detect_events, event_summary
 from .packing import hexagonal_order, packing, void_histogram
 from .repose import fit_angle_of_repose
+from .stress_files import stress_summary, write_stress_files
 
 
-def analyze(snap: Snapshot) -> dict[str, Any]:
-    """Every measure of one snapshot, as a JSON-serialisable dict (NaN written as null)."""
+def analyze(snap: Snapshot, gravity: float = 9.81, period: float | None = None) -> dict[str, Any]:
+    """Every measure of one snapshot, as a JSON-serialisable dict (NaN written as null).
+    gravity (m/s^2): for the floor's load against the discs' weight; period: a periodic x's
+    length (config domain.periodic_x) for the stresses."""
     ctx = PileContext.of(snap)
     pile = ctx.pile
     fit = fit_angle_of_repose(snap, ctx=ctx)
@@ -62,6 +65,7 @@ def analyze(snap: Snapshot) -> dict[str, Any]:
         "fabric": fabric_tensor(snap),
         "floor_pressure": floor_pressure(snap, ctx=ctx),
         "kinetic_energy": snap.kinetic_energy(),
+        **stress_summary(snap, ctx, pk.fraction, gravity, period),
     }
     return _jsonable(out)
 
@@ -71,15 +75,18 @@ def analyze_run(run, events: bool = True, event_params: EventParams | None = Non
     """All numbers of a run: the final state (`analyze`) and the events of its snapshot series
     (every `stride`-th frame; a progress bar on stderr with progress=True). JSON-serialisable."""
     final = run.final
-    out: dict[str, Any] = {"run": str(getattr(run, "path", "")), "final": analyze(final)}
+    out: dict[str, Any] = {"run": str(getattr(run, "path", ""))}
     try:
         cfg = run.config
+        gravity, period = float(math.hypot(*cfg.gravity)), cfg.domain.periodic_x or None
         out["config"] = {"mu_s": cfg.material.mu_s, "mu_d": cfg.material.mu_d,
                          "floor_mu_s": cfg.floor_material.mu_s, "floor_mu_d": cfg.floor_material.mu_d,
                          "restitution": cfg.material.restitution, "seed": cfg.seed,
                          "n_discs": cfg.deposition.n_discs, "diameters": cfg.deposition.diameters.distribution}
     except Exception:  # noqa: BLE001 - a run without a readable config still has numbers
         out["config"] = {}
+        gravity, period = 9.81, None
+    out["final"] = analyze(final, gravity, period)
     if events:
         frames = _Strided(run.snapshots, stride, progress)
         ev = detect_events(frames, event_params)
@@ -126,16 +133,24 @@ def _jsonable(x):
 
 
 def write_analysis(run, out: str | Path | None = None, events: bool = True, stride: int = 1,
-                   progress: bool = False) -> dict[str, Any]:
-    """Analyse a run and write analysis.json into `out` (default: the run directory); the
-    figures are taichi_pile.viz.figures.write_figures'. Returns {"results": the dict,
-    "files": [paths written]}."""
+                   progress: bool = False, stress: bool = True) -> dict[str, Any]:
+    """Analyse a run and write analysis.json into `out` (default: the run directory), and with
+    stress=True the final state's stress files (analysis/stress_files.py); the figures are
+    taichi_pile.viz.figures.write_figures'. Returns {"results": the dict, "files": [paths
+    written]}."""
     res = analyze_run(run, events=events, stride=stride, progress=progress)
     out = Path(out) if out is not None else Path(run.path)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "analysis.json"
     write_json_atomic(path, res)
-    return {"results": res, "files": [str(path)]}
+    files = [str(path)]
+    if stress:
+        try:
+            period = run.config.domain.periodic_x or None
+        except Exception:  # noqa: BLE001 - as in analyze_run
+            period = None
+        files += write_stress_files(run.final, out, period)
+    return {"results": res, "files": files}
 
 
 # --------------------------------------------------------------------------------------------
@@ -193,6 +208,14 @@ SCHEMA: list[Field] = [
     Field("floor_load", ("final", "floor_pressure", "total"), "floor load", "N", ".2f", column=False),
     Field("floor_dip_ratio", ("final", "floor_pressure", "dip_ratio"), "floor dip ratio"),
     *[_event_count(kind) for kind in COUNTED_KINDS],
+    # the stresses (analysis/stress_files.py); after the events, so that the older columns of
+    # results.csv keep their places
+    Field("dip_ratio", ("final", "base_pressure", "dip_ratio"), "base pressure dip (smoothed, 2 d)"),
+    Field("dip_ratio_1d", ("final", "base_pressure", "sensitivity", "1d"), "base pressure dip (smoothed, 1 d)"),
+    Field("dip_ratio_3d", ("final", "base_pressure", "sensitivity", "3d"), "base pressure dip (smoothed, 3 d)"),
+    Field("dip_ratio_5d", ("final", "base_pressure", "sensitivity", "5d"), "base pressure dip (smoothed, 5 d)"),
+    Field("load_over_weight", ("final", "base_pressure", "load_over_weight"), "floor load / weight", fmt=".4f"),
+    Field("mean_pressure", ("final", "stress", "mean_pressure"), "mean pressure of the pile's discs", "N/m", ".1f"),
 ]
 FIELDS = {f.key: f for f in SCHEMA}
 
@@ -214,6 +237,10 @@ TABLE: list[tuple[str | None, tuple[str, ...], str]] = [
     (None, ("orientation_peaks",), ""),
     ("fabric anisotropy / direction", ("fabric_anisotropy", "fabric_direction"), " / "),
     ("floor load (N), dip ratio", ("floor_load", "floor_dip_ratio"), ", "),
+    ("floor load / weight", ("load_over_weight",), ""),
+    ("base pressure dip, smoothed at 1 / 2 / 3 / 5 d", ("dip_ratio_1d", "dip_ratio", "dip_ratio_3d", "dip_ratio_5d"),
+     " / "),
+    (None, ("mean_pressure",), ""),
     *[(None, (f.key,), "") for f in SCHEMA if f.path[0] == "events"],
 ]
 
