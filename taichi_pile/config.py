@@ -40,6 +40,10 @@ class StabilityWarning(UserWarning):
 INTEGRATORS = ("gear5",)
 GEAR_CORRECTORS = ("velocity", "position")
 COLOUR_MODES = ("order", "speed", "displacement", "contact_mode", "size", "fixed", "event")
+# deposition.source (experiments/deposition.py releases them), and the packing fraction of the
+# pile that an unset source_width assumes
+SOURCES = ("point", "line", "sieve")
+RAIN_PACKING = 0.83
 
 
 def _fail(key: str, message: str) -> None:
@@ -349,6 +353,13 @@ class Deposition:
     than `max_wait` s after the previous release. After the last release the run goes on until
     the pile has settled by the same test, at most `final_settle_max` seconds.
     Each disc has `mass` (kg), or, if `density` (kg/m^2) is set, m = density pi R^2.
+    source: where along x the discs are released, at height h0 (docs/analysis.md, "Rained
+    piles"): "point" (the paper's: x0 plus the jitter), "line" (x drawn uniformly over
+    `source_width` centred on x0) or "sieve" (x drawn with the shape of the final pile, a
+    triangle of base `source_width` with its apex over x0: Vanel et al.'s rain through a
+    sieve). source_width (m) unset: the base of a triangular pile of all the discs at
+    `source_angle` degrees with packing fraction RAIN_PACKING (`rain_width`). The discs and
+    the release schedule are the same for every source.
     """
 
     n_discs: int = 600
@@ -363,6 +374,9 @@ class Deposition:
     settle_check: float = 0.01
     max_wait: float = 2.0
     final_settle_max: float = 10.0
+    source: str = "point"
+    source_width: float | None = None
+    source_angle: float = 40.0
 
     def validate(self, prefix: str = "deposition") -> None:
         _integer(f"{prefix}.n_discs", self.n_discs, 1)
@@ -384,6 +398,39 @@ class Deposition:
         _positive(f"{prefix}.settle_check", self.settle_check)
         _positive(f"{prefix}.max_wait", self.max_wait)
         _non_negative(f"{prefix}.final_settle_max", self.final_settle_max)
+        _one_of(f"{prefix}.source", self.source, SOURCES)
+        if self.source_width is not None:
+            _positive(f"{prefix}.source_width", self.source_width)
+            if self.source_width > 2 * MAX_DISTANCE:
+                _fail(f"{prefix}.source_width", f"must be at most {2 * MAX_DISTANCE:g} m, got {self.source_width!r}")
+        if not _is_number(self.source_angle) or not 0 < self.source_angle < 90:
+            _fail(f"{prefix}.source_angle", f"must lie in (0, 90) degrees, got {self.source_angle!r}")
+
+    def rain_width(self) -> float:
+        """The width (m) over which "line" and "sieve" release: source_width, or the base 2 L of
+        the triangular pile of all n_discs at source_angle, L^2 tan(angle) = n <pi R^2> / phi
+        with phi = RAIN_PACKING and <R^2> the size distribution's mean."""
+        if self.source_width is not None:
+            return float(self.source_width)
+        d = self.diameters
+        if d.distribution == "uniform":
+            mean_d2 = (d.min**2 + d.min * d.max + d.max**2) / 3.0
+        elif d.distribution == "mono":
+            mean_d2 = d.value**2
+        else:
+            used = d.values[:self.n_discs] if d.distribution == "list" else d.values
+            mean_d2 = float(np.mean(np.square(used)))
+        area = self.n_discs * math.pi * mean_d2 / 4.0 / RAIN_PACKING
+        return 2.0 * math.sqrt(area / math.tan(math.radians(self.source_angle)))
+
+    def release_points(self, k: int = 0) -> list[tuple[float, float]]:
+        """Points along the release line, at most a spacing k apart (k = 0: its ends), for checks."""
+        x0, h0 = self.drop_point
+        if self.source == "point":
+            return [(x0, h0)]
+        half = 0.5 * self.rain_width()
+        n = 2 if k <= 0 else max(2, int(math.ceil(2 * half / k)) + 1)
+        return [(float(x), h0) for x in np.linspace(x0 - half, x0 + half, n)]
 
     def mass_of(self, radius: float) -> float:
         if self.density is None:
@@ -703,10 +750,12 @@ class Config:
         reach = dep.diameters.largest / 2 + dep.jitter
         n_own = len(self.walls)
         for w, wall in enumerate(self.all_walls):
-            if geometry.distance_to_segment(dep.drop_point, wall.segment) <= reach:
-                which = f"walls[{w}]" if w < n_own else f"the {self.container.kind}'s wall {w - n_own}"
-                _fail("deposition.drop_point", f"{dep.drop_point}: a disc of the largest radius released "
-                      f"there would touch {which} ({wall.a} to {wall.b})")
+            for point in dep.release_points(reach):  # the drop point, or along a line or sieve
+                if geometry.distance_to_segment(point, wall.segment) <= reach:
+                    which = f"walls[{w}]" if w < n_own else f"the {self.container.kind}'s wall {w - n_own}"
+                    key = "deposition.drop_point" if dep.source == "point" else "deposition.source_width"
+                    _fail(key, f"{point}: a disc of the largest radius released there would touch "
+                          f"{which} ({wall.a} to {wall.b})")
         positions, radii = self.glued_discs
         if len(radii):
             gap = np.hypot(*(positions - np.asarray(dep.drop_point)).T) - radii
