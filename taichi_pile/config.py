@@ -39,7 +39,8 @@ class StabilityWarning(UserWarning):
 # (engine/integrator.py for the schemes and corrector tables, viz/colours.py for colourings).
 INTEGRATORS = ("gear5",)
 GEAR_CORRECTORS = ("velocity", "position")
-COLOUR_MODES = ("order", "speed", "displacement", "contact_mode", "size", "fixed", "event")
+COLOUR_MODES = ("order", "speed", "displacement", "contact_mode", "size", "fixed", "event", "stress",
+                "photoelastic")
 # deposition.source (experiments/deposition.py releases them), and the packing fraction of the
 # pile that an unset source_width assumes
 SOURCES = ("point", "line", "sieve")

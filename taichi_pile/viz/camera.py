@@ -376,9 +376,10 @@ class View:
             dep = config.deposition
             x0, h0 = dep.drop_point
             r_cfg = dep.diameters.largest / 2
-            if reference is None:
-                los.append((x0 - r_cfg - dep.jitter, 0.0))
-                his.append((x0 + r_cfg + dep.jitter, h0 + r_cfg))
+            if reference is None:  # the release points: the drop point, or a line's or sieve's ends
+                xs = [x for x, _ in dep.release_points()]
+                los.append((min(xs) - r_cfg - dep.jitter, 0.0))
+                his.append((max(xs) + r_cfg + dep.jitter, h0 + r_cfg))
             r_lo, r_hi = dep.diameters.smallest / 2, dep.diameters.largest / 2
             g = math.hypot(*config.gravity)
             speed_max = math.sqrt(2.0 * g * max(h0, 1e-6))

@@ -12,6 +12,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from ..analysis.stress import pressure, principal_stresses, stress
 from ..config import COLOUR_MODES
 from ..io.snapshot import Snapshot
 from .camera import RenderError, View
@@ -40,9 +41,14 @@ EVENT_COLOURS = {  # the kinds of analysis.events.COUNTED_KINDS, lit up while th
 }
 FADE = 0.75  # how far discs fade towards the background under a force network
 
-# colour tables by name: a matplotlib colour map, or "displacement" (made here)
-ORDER_LUT, SPEED_LUT, SIZE_LUT, FORCE_LUT = "viridis", "plasma", "cividis", "inferno"
+# colour tables by name: a matplotlib colour map, or "displacement" and "photoelastic" (made here)
+ORDER_LUT, SPEED_LUT, SIZE_LUT, FORCE_LUT, STRESS_LUT = "viridis", "plasma", "cividis", "inferno", "magma"
 DISPLACEMENT_LUT = "displacement"
+PHOTOELASTIC_LUT = "photoelastic"
+# colour_by="photoelastic": the light a disc lets through between crossed polarisers (dark
+# field), and how many fringe orders the run's most loaded disc shows (stress_scales)
+PHOTOELASTIC_LIGHT = (255.0, 246.0, 214.0)
+FRINGE_ORDERS = 1.5
 
 
 @lru_cache(maxsize=None)
@@ -53,6 +59,9 @@ def lut(name: str) -> np.ndarray:
         t = np.linspace(0, 1, 256)
         out = np.stack([np.interp(t, [0, 0.5, 1], stops[:, c]) for c in range(3)], axis=1)
         return out.astype(np.float32)
+    if name == PHOTOELASTIC_LUT:  # fringe orders 0 .. FRINGE_ORDERS, as photoelastic_brightness
+        t = np.linspace(0, 1, 256)
+        return (np.sin(np.pi * FRINGE_ORDERS * t)[:, None] ** 2 * np.asarray(PHOTOELASTIC_LIGHT)).astype(np.float32)
     import matplotlib
 
     cmap = matplotlib.colormaps[name]
@@ -87,6 +96,26 @@ def contact_mode(snap: Snapshot) -> np.ndarray:
         for idx, ok in ends:
             mode[idx[ok & slide]] = 2
     return mode
+
+
+def stress_scales(view: View) -> tuple[float, float]:
+    """The pressure at the top of colour_by="stress"'s map and the fringe constant f_sigma of
+    colour_by="photoelastic" (both N/m), scaled to the run's forces: a disc of the view's mean
+    radius R pressed between two opposite contacts of the view's force_scale F (the largest
+    normal force of the final state, unless given) has p = F / (pi R) and sigma_1 - sigma_2 =
+    2 F / (pi R), and f_sigma makes that FRINGE_ORDERS fringes."""
+    r = 0.5 * (view.radius_range[0] + view.radius_range[1])
+    p_top = view.force_scale / (np.pi * r)
+    return p_top, 2.0 * p_top / FRINGE_ORDERS
+
+
+def photoelastic_brightness(sigma: np.ndarray, fringe: float) -> np.ndarray:
+    """The dark-field brightness (0..1) of discs of 2D stress sigma (..., 2, 2) (N/m):
+    sin^2(pi (sigma_1 - sigma_2) / fringe). A plate of thickness t and material fringe value
+    f_sigma (N/m per fringe) shows N = (sigma_1 - sigma_2)_3D t / f_sigma fringes, and the 3D
+    stress is the 2D one over t: t cancels, `fringe` is f_sigma."""
+    s1, s2 = principal_stresses(sigma)
+    return np.sin(np.pi * (s1 - s2) / fringe) ** 2
 
 
 def parse_colour(colour) -> tuple[float, float, float]:
@@ -141,6 +170,19 @@ def _fixed(snap: Snapshot, view: View, previous, colour) -> np.ndarray:
     return np.repeat(rgb[None, :], snap.n_discs, axis=0)
 
 
+def _by_stress(snap: Snapshot, view: View, previous, colour) -> np.ndarray:
+    """Each disc's Love-Weber pressure (analysis.stress, the disc's own area), 0 to the top of
+    stress_scales."""
+    return map_to_lut(pressure(stress(snap)) / stress_scales(view)[0], STRESS_LUT)
+
+
+def _by_photoelastic(snap: Snapshot, view: View, previous, colour) -> np.ndarray:
+    """Each disc as a photoelastic disc between crossed polarisers looks, with its stress
+    taken uniform over it: dark unloaded, then bright and dark again at every fringe order."""
+    bright = photoelastic_brightness(stress(snap), stress_scales(view)[1])
+    return (bright[:, None] * np.asarray(PHOTOELASTIC_LIGHT)).astype(np.float32)
+
+
 def _by_event(snap: Snapshot, view: View, previous, colour) -> np.ndarray:
     """Grey; render() paints the discs of the events going on (View.events) over it."""
     return np.repeat(np.asarray(EVENT_BASE, np.float32)[None, :], snap.n_discs, axis=0)
@@ -154,6 +196,8 @@ _COLOURINGS: dict[str, Callable[..., np.ndarray]] = {
     "contact_mode": _by_contact_mode,
     "fixed": _fixed,
     "event": _by_event,
+    "stress": _by_stress,
+    "photoelastic": _by_photoelastic,
 }
 
 if set(_COLOURINGS) != set(COLOUR_MODES):  # config.COLOUR_MODES and the renderer must agree
@@ -207,6 +251,10 @@ def colour_bar(colour_by: str, view: View) -> ColourBar | None:
     if colour_by == "displacement":
         lo, hi = view.displacement_range
         return ColourBar("moved (mm/frame)", DISPLACEMENT_LUT, _number(1000 * lo), _number(1000 * hi))
+    if colour_by == "stress":
+        return ColourBar("pressure (N/m)", STRESS_LUT, "0", _number(stress_scales(view)[0]))
+    if colour_by == "photoelastic":
+        return ColourBar("fringe order", PHOTOELASTIC_LUT, "0", f"{FRINGE_ORDERS:g}")
     return None
 
 

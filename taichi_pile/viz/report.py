@@ -18,7 +18,9 @@ from .movie import write_movie, write_still
 MOVIE = "report_movie.mp4"
 STILLS = (("report_order.png", "drop order", {"colour_by": "order"}),
           ("report_forces.png", "force network", {"colour_by": "order", "force_network": True}),
-          ("report_displacement.png", "displacement in the last frame", {"colour_by": "displacement"}))
+          ("report_displacement.png", "displacement in the last frame", {"colour_by": "displacement"}),
+          ("report_photoelastic.png", "photoelastic view (dark field, fringes of sigma_1 - sigma_2)",
+           {"colour_by": "photoelastic"}))
 FIGURES = (("analysis_angle.png", "angle of repose fit"), ("analysis_rose.png", "contact orientations"),
            ("analysis_forces.png", "normal force distribution"), ("analysis_events.png", "event timeline"))
 SUMMARY_KEYS = (("wall_time_s", "wall time (s)"), ("steps", "steps"), ("simulated_time", "simulated time (s)"),
