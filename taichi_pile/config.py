@@ -361,6 +361,10 @@ class Deposition:
     sieve). source_width (m) unset: the base of a triangular pile of all the discs at
     `source_angle` degrees with packing fraction RAIN_PACKING (`rain_width`). The discs and
     the release schedule are the same for every source.
+    relax_tolerance: unset, the run ends when the pile has settled; set (e.g. 1e-3), it goes
+    on after that until the floor and walls carry the discs' weight within this fraction
+    (|sum of contact forces + M g| <= tol M |g|, tested every settle_check), at most
+    final_settle_max seconds more: a static pile, not one ringing on its contact springs.
     """
 
     n_discs: int = 600
@@ -378,6 +382,7 @@ class Deposition:
     source: str = "point"
     source_width: float | None = None
     source_angle: float = 40.0
+    relax_tolerance: float | None = None
 
     def validate(self, prefix: str = "deposition") -> None:
         _integer(f"{prefix}.n_discs", self.n_discs, 1)
@@ -406,6 +411,10 @@ class Deposition:
                 _fail(f"{prefix}.source_width", f"must be at most {2 * MAX_DISTANCE:g} m, got {self.source_width!r}")
         if not _is_number(self.source_angle) or not 0 < self.source_angle < 90:
             _fail(f"{prefix}.source_angle", f"must lie in (0, 90) degrees, got {self.source_angle!r}")
+        if self.relax_tolerance is not None:
+            _positive(f"{prefix}.relax_tolerance", self.relax_tolerance)
+            if self.relax_tolerance >= 1:
+                _fail(f"{prefix}.relax_tolerance", f"must be a fraction below 1, got {self.relax_tolerance!r}")
 
     def rain_width(self) -> float:
         """The width (m) over which "line" and "sieve" release: source_width, or the base 2 L of

@@ -169,7 +169,7 @@ class _Deposition:
 
     # what a checkpoint keeps of it (the rest follows from the configuration)
     STATE = ("released", "last_release", "blocked_since", "stopped_early", "settled", "disc_steps",
-             "end_step", "wall_before", "profile")
+             "end_step", "wall_before", "profile", "relax_end", "relaxed", "settled_at")
 
     def __init__(self, cfg: Config, sim, writer: RunWriter, progress: bool):
         self.cfg, self.sim, self.writer = cfg, sim, writer
@@ -188,6 +188,11 @@ class _Deposition:
         self.settled = False
         self.disc_steps = 0
         self.end_step: int | None = None  # when the final settling must end
+        # deposition.relax_tolerance: when the relaxation after settling must end, whether the
+        # load reached the weight, and the step the pile first settled
+        self.relax_end: int | None = None
+        self.relaxed: bool | None = None
+        self.settled_at: int | None = None
         self.wall_before = 0.0  # wall time spent before a resume
         # where the wall time goes (summary.json "profile"); the first advance compiles the kernels
         self.profile = {"first_advance_s": None, "stepping_s": 0.0, "frames_s": 0.0,
@@ -225,9 +230,10 @@ class _Deposition:
                     self.writer.add_frame(sim.snapshot())
             if all_out:
                 self.end_step = step + self.final_cap if self.end_step is None else self.end_step
-                if self.checks.fires(step) and step > self.last_release and self._is_settled():
+                if self.checks.fires(step) and step > self.last_release and (self.settled or self._is_settled()):
                     self.settled = True
-                    break
+                    if self.dep.relax_tolerance is None or self._relaxed(step):
+                        break
                 if step >= self.end_step:
                     break
             target = self._next_event(step, all_out)
@@ -266,8 +272,8 @@ class _Deposition:
         checkpoint.save(self.sim, self.writer.path / CHECKPOINT, extra={"deposition": json.dumps(state)})
 
     def restore(self, state: dict) -> None:
-        for k in self.STATE:
-            setattr(self, k, state[k])
+        for k in self.STATE:  # a checkpoint from before the relaxation has none of its keys
+            setattr(self, k, state.get(k, getattr(self, k)))
 
     @contextmanager
     def _signals_noted(self):
@@ -328,6 +334,30 @@ class _Deposition:
         self.released += 1
         self.last_release = sim.step_count
 
+    def load_error(self) -> float:
+        """|sum of the contact forces on the discs + M g| / (M |g|): 0 when the floor and walls
+        carry the discs' weight exactly (every disc at rest and nothing in flight)."""
+        snap = self.sim.snapshot()
+        g = np.asarray(self.cfg.gravity, dtype=float)
+        weight = float(np.sum(snap.mass)) * float(np.hypot(*g))
+        return float(np.hypot(*(snap.force.sum(axis=0) + np.sum(snap.mass) * g))) / weight
+
+    def _relaxed(self, step: int) -> bool:
+        """deposition.relax_tolerance: whether the relaxation after settling is over (the load
+        within the tolerance of the weight, or final_settle_max seconds of it spent)."""
+        if self.settled_at is None:
+            self.settled_at = step
+            self.relax_end = step + self.final_cap
+        with self._timed("settle_checks_s"):
+            if self.load_error() <= self.dep.relax_tolerance:
+                self.relaxed = True
+                return True
+        if step >= self.relax_end:
+            self.relaxed = False
+            return True
+        self.end_step = max(self.end_step, self.relax_end)  # the relaxation's own cap
+        return False
+
     def _is_settled(self) -> bool:
         """MODEL.md section 7: every disc at rest, none in flight (each has a contact) and the
         kinetic energy of each below deposition.settle_energy; not a mean over the discs."""
@@ -366,7 +396,16 @@ class _Deposition:
             "frames": self.writer.frame_count,
             "stopped_early": self.stopped_early,
             "profile": self.profile,
+            **self._relax_summary(),
         }
+
+    def _relax_summary(self) -> dict:
+        """What the relaxation did (deposition.relax_tolerance set; else nothing)."""
+        if self.dep.relax_tolerance is None:
+            return {}
+        seconds = None if self.settled_at is None else (self.sim.step_count - self.settled_at) * self.cfg.dt
+        return {"relax": {"tolerance": self.dep.relax_tolerance, "relaxed": bool(self.relaxed),
+                          "seconds_after_settling": seconds, "load_error": self.load_error()}}
 
 
 def _manifest(cfg: Config, sim) -> dict:
