@@ -63,7 +63,7 @@ def measure(run: tp.Run, width_d: float) -> dict:
     d = 2.0 * float(np.mean(snap.radius[ctx.pile]))
     dip = an.pressure_dip(snap, width=width_d * d, ctx=ctx)
     on_floor = snap.contacts.i[snap.contacts.j == -1]
-    xs = snap.position[on_floor, 0]
+    xs = snap.position[on_floor[ctx.pile[on_floor]], 0]  # the pile's base: no disc splashed away
     half = 0.5 * float(xs.max() - xs.min() + d)
     x = dip["centre"] + half * U
     _, p, _ = an.smoothed_base_pressure(snap, width_d * d, x)
@@ -148,7 +148,7 @@ def plot(results: dict, args, path: Path) -> None:
                 res = results[f"{size}/{source}/mu={mu:g}"]
                 mean, std = np.array(res["profile_mean"]), np.array(res["profile_std"])
                 err = res["dip_depth_err"]
-                label = f"{source}: dip {res['dip_depth_mean']:.2f}" + (f" +- {err:.2f}" if err is not None else "")
+                label = f"{source}: dip depth {res['dip_depth_mean']:.2f}" + (f" +- {err:.2f}" if err is not None else "")
                 line, = ax.plot(U, mean, label=label)
                 ax.fill_between(U, mean - std, mean + std, color=line.get_color(), alpha=0.25, lw=0)
             ax.set_title(f"{size}disperse, mu = {mu:g}", fontsize=9)

@@ -105,13 +105,17 @@ def pressure_dip(snap: Snapshot, width: float | None = None, widths=None, centre
     same ratio at each of `widths` (default DIP_WIDTHS, in mean diameters) as its sensitivity.
     Also the load (N), the maximum and where, and the centre (default apex_x)."""
     ctx = PileContext.of(snap) if ctx is None else ctx
+    xc, fn, _ = floor_contacts(snap)
+    out: dict[str, Any] = {"width": math.nan if width is None else float(width), "centre": math.nan,
+                           "load": float(fn.sum()), "max": math.nan, "x_max": math.nan, "dip_ratio": math.nan,
+                           "sensitivity": {}}
+    if len(xc) == 0:  # nothing on the floor (a drum, a silo above it, discs in flight)
+        return out
     d = mean_diameter(snap, ctx)
     w = DIP_WIDTH * d if width is None else float(width)
-    xc, fn, _ = floor_contacts(snap)
     c = apex_x(snap, ctx) if centre is None else float(centre)
-    out: dict[str, Any] = {"width": w, "centre": c, "load": float(fn.sum()), "max": math.nan,
-                           "x_max": math.nan, "dip_ratio": math.nan, "sensitivity": {}}
-    if len(xc) == 0 or math.isnan(c):
+    out.update(width=w, centre=c)
+    if math.isnan(c):
         return out
 
     def ratio(width_m: float) -> tuple[float, float, float]:

@@ -67,8 +67,9 @@ def write_stress_files(snap: Snapshot, out: str | Path, period: float | None = N
         x, p, shear = base_pressure(snap, bins=edges, ctx=ctx)
     _, ps, ss = smoothed_base_pressure(snap, DIP_WIDTH * d, x) if len(x) else (x, p, shear)
     buf = io.StringIO()
+    apex = apex_x(snap, ctx) if len(x) else math.nan
     buf.write(f"# floor load per unit length: bins of {d:.6g} m centred on the apex x = "
-              f"{apex_x(snap, ctx):.6g} m; smoothed: Gaussian of {DIP_WIDTH * d:.6g} m\n")
+              f"{apex:.6g} m; smoothed: Gaussian of {DIP_WIDTH * d:.6g} m\n")
     buf.write("x_m,pressure_N_per_m,shear_N_per_m,smoothed_pressure_N_per_m,smoothed_shear_N_per_m\n")
     for row in zip(x, p, shear, ps, ss):
         buf.write(",".join(f"{v:.9g}" for v in row) + "\n")
