@@ -255,3 +255,43 @@ def test_analyze_writes_the_stress_files_and_reports_the_dip(heap, tmp_path):
     assert cols["dip_ratio"] == res["base_pressure"]["dip_ratio"] and 0 < cols["dip_ratio"] <= 1
     assert set(res["base_pressure"]["sensitivity"]) == {"1d", "2d", "3d", "5d"}
     assert cols["mean_pressure"] > 0
+
+
+def test_a_pair_across_a_periodic_seam_is_the_pair_unwrapped():
+    """With period L a pair pressed along 30 deg across x = 0 (disc 0 moved by +L) has the
+    stress of the same pair unwrapped, to 1e-12; without the period its normal would be the
+    wrapped centre line's, nearly horizontal. Its density field counts both images (1e-3)."""
+    L = 1.0
+    snap, _ = _pressed_pair(3.0, math.radians(30.0))
+    only_pair = Contacts(*(np.asarray(a)[:1] for a in (snap.contacts.i, snap.contacts.j, snap.contacts.normal_force,
+                                                      snap.contacts.tangential_force, snap.contacts.overlap,
+                                                      snap.contacts.static, snap.contacts.delta_t)))
+    snap.contacts, snap.walls, snap.wall_active = only_pair, np.zeros((0, 4)), np.zeros(0, bool)
+    wrapped = Snapshot(**{**snap.__dict__, "position": snap.position + [[L, 0.0], [0.0, 0.0]]})
+    assert np.abs(an.stress(wrapped, period=L) - an.stress(snap)).max() < 1e-12 * np.abs(an.stress(snap)).max()
+    assert not np.allclose(an.stress(wrapped), an.stress(snap))
+    w = R
+    cg = an.coarse_grain(wrapped, width=w, grid=(np.arange(0.0, L, w / 2), np.arange(0.4, 0.6, w / 2)), period=L)
+    assert cg.density.sum() * cg.cell_area == pytest.approx(snap.mass.sum(), rel=1e-3)  # both images counted
+
+
+def test_kinetic_stress_and_velocity_of_moving_discs():
+    """Discs without contacts, all moving with one velocity u: the velocity field is u and the
+    kinetic stress zero (1e-12 of m u^2); two discs on the same spot moving at +u and -u: V = 0
+    and the kinetic stress integrates to sum m u (x) u = 2 m u u (1e-3)."""
+    u = np.array([0.3, -0.4])
+    pos = np.array([(0.0, 0.5), (0.05, 0.5), (0.1, 0.52)])
+    n = len(pos)
+    snap = Snapshot(time=0.0, position=pos, velocity=np.tile(u, (n, 1)), angle=np.zeros(n), omega=np.zeros(n),
+                    radius=np.full(n, R), mass=np.full(n, 0.05), order=np.arange(n), force=np.zeros((n, 2)))
+    cg = an.coarse_grain(snap, width=R)
+    heavy = cg.density > 1e-3 * cg.density.max()
+    assert np.abs(cg.velocity[heavy] - u).max() < 1e-9
+    assert np.abs(cg.kinetic_stress).max() < 1e-12 * cg.density.max() * (u @ u)
+    both = Snapshot(time=0.0, position=np.array([(0.0, 0.5), (0.0, 0.5)]), velocity=np.array([u, -u]),
+                    angle=np.zeros(2), omega=np.zeros(2), radius=np.full(2, R), mass=np.full(2, 0.05),
+                    order=np.arange(2), force=np.zeros((2, 2)))
+    cg = an.coarse_grain(both, width=R)
+    assert np.abs(cg.velocity).max() < 1e-12
+    integral = cg.kinetic_stress.sum(axis=(0, 1)) * cg.cell_area
+    assert np.abs(integral - 2 * 0.05 * np.outer(u, u)).max() < 1e-3 * 0.05 * u @ u
