@@ -210,7 +210,6 @@ def test_box_vertical_stress_carries_the_weight_above(box):
     friction, so there is no Janssen screening at this depth."""
     w = 2 * R
     cg = an.coarse_grain(box, width=w)
-    through = cg.stress[:, :, 1, 1].sum(axis=1) * (cg.x[1] - cg.x[0])
     g = an.contact_geometry(box)
     bound = g.j < 0
     width = 24 * R
@@ -223,13 +222,14 @@ def test_box_vertical_stress_carries_the_weight_above(box):
         return 0.5 * (1 + _erf(z / (math.sqrt(2) * w)))
 
     for height in (0.03, 0.06, 0.1, 0.14, 0.17):
-        k = int(np.argmin(np.abs(cg.y - height)))
-        y = cg.y[k]
+        y = cg.y[int(np.argmin(np.abs(cg.y - height)))]
+        x, p, _ = an.field_base_pressure(cg, height)  # sigma_yy on the row at y
+        through = p.sum() * (x[1] - x[0])
         above = G * (box.mass * smooth_step(box.position[:, 1] - y)).sum()
         held = (g.force[bound, 1] * smooth_step(g.point[bound, 1] - y)).sum()
-        assert through[k] == pytest.approx(above - held, abs=2e-3 * _weight(box))
+        assert through == pytest.approx(above - held, abs=2e-3 * _weight(box))
         if 2 * w < y < top - 2 * w:
-            assert through[k] / width == pytest.approx(rho_b * G * (top - y), rel=0.02)
+            assert through / width == pytest.approx(rho_b * G * (top - y), rel=0.02)
 
 
 def test_analyze_writes_the_stress_files_and_reports_the_dip(heap, tmp_path):
