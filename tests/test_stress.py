@@ -295,3 +295,20 @@ def test_kinetic_stress_and_velocity_of_moving_discs():
     assert np.abs(cg.velocity).max() < 1e-12
     integral = cg.kinetic_stress.sum(axis=(0, 1)) * cg.cell_area
     assert np.abs(integral - 2 * 0.05 * np.outer(u, u)).max() < 1e-3 * 0.05 * u @ u
+
+
+def test_without_the_floor_the_base_is_the_containers_bottom():
+    """No floor, a horizontal bottom wall at y = 0.2 (and a side wall): base_pressure reads the
+    bottom's contacts only, sum p dx = their normal forces (1e-12), shear their tangential ones."""
+    pos = np.array([(0.0, 0.2 + R), (2 * R, 0.2 + R), (4 * R, 0.2 + R)])
+    walls = np.array([(-0.1, 0.2, 0.1, 0.2), (5 * R, 0.2, 5 * R, 0.4)])
+    c = Contacts(i=np.array([0, 1, 2, 2], np.int32), j=np.array([-2, -2, -2, -3], np.int32),
+                 normal_force=np.array([1.0, 2.0, 3.0, 7.0]), tangential_force=np.array([0.1, -0.2, 0.3, 5.0]),
+                 overlap=np.zeros(4), static=np.ones(4, bool), delta_t=np.zeros(4))
+    z = np.zeros((3, 2))
+    snap = Snapshot(time=0.0, position=pos, velocity=z, angle=np.zeros(3), omega=np.zeros(3), radius=np.full(3, R),
+                    mass=np.full(3, 0.05), order=np.arange(3), force=z.copy(), contacts=c, walls=walls,
+                    wall_active=np.ones(2, bool), floor=False)
+    x, p, shear = an.base_pressure(snap, bins=5)
+    dx = x[1] - x[0]
+    assert p.sum() * dx == pytest.approx(6.0, rel=1e-12) and shear.sum() * dx == pytest.approx(0.2, rel=1e-12)

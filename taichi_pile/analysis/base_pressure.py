@@ -4,7 +4,8 @@ shear traction, binned (`base_pressure`) or smoothed with a Gaussian of a stated
 its sensitivity to the width (`pressure_dip`). `floor_pressure`, the older binned summary,
 is kept for the code and results that use it.
 
-The floor is the body y = 0 (contacts j = -1); the container walls are not part of the base.
+The base is the floor y = 0 (contacts j = -1); in a world without the floor, a container's
+bottom: the lowest horizontal wall (base_key). Side walls are never part of it.
 p is the normal force the discs put on the floor per unit length (N/m), shear the tangential
 force on the floor along +x per unit length: with t = (-n_y, n_x) = (-1, 0) for the floor
 (io/snapshot.py), the force on a disc is (-F_t, F_n) and on the floor (F_t, -F_n).
@@ -26,11 +27,22 @@ DIP_WIDTHS = (1.0, 2.0, 3.0, 5.0)
 DIP_WIDTH = 2.0
 
 
+def base_key(snap: Snapshot) -> int:
+    """The contact key j of the base: -1 for the floor y = 0; without the floor, the lowest
+    horizontal active wall (a container's bottom, -2 - w); 0 (no contact has it) if none."""
+    if snap.floor:
+        return -1
+    walls = np.asarray(snap.walls, dtype=float).reshape(-1, 4)
+    flat = np.flatnonzero(np.asarray(snap.wall_active, bool) & (np.abs(walls[:, 1] - walls[:, 3])
+                                                               <= 1e-9 * (1 + np.abs(walls[:, 0] - walls[:, 2]))))
+    return 0 if len(flat) == 0 else -2 - int(flat[np.argmin(walls[flat, 1])])
+
+
 def floor_contacts(snap: Snapshot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x of each floor contact (the disc's centre: its contact point lies straight below it),
-    its normal force and its tangential force on the floor along +x."""
+    """x of each contact with the base (base_key; the disc's centre: its contact point lies
+    straight below it), its normal force and its tangential force on the base along +x."""
     c = snap.contacts
-    fl = c.j == -1
+    fl = c.j == base_key(snap)
     x = np.asarray(snap.position, dtype=float)[np.asarray(c.i[fl], dtype=np.int64), 0]
     return x, np.asarray(c.normal_force, dtype=float)[fl], np.asarray(c.tangential_force, dtype=float)[fl]
 
