@@ -9,14 +9,14 @@ import pytest
 import taichi_pile as tp
 
 
-def test_relaxed_pile_puts_its_weight_on_the_floor(tmp_path):
+def test_relaxed_pile_puts_its_weight_on_the_floor(tmp_path, make_sim):
     """Ten discs dropped from 0.3 m: with relax_tolerance = 1e-4 the final floor load is the
     weight within 1e-4 (summary.json says so and how long it took); a run without it ends
     no later and has no relax entry."""
     base = {"n_discs": 10, "drop_point": [0.0, 0.3], "interval": 0.05, "final_settle_max": 2.0,
             "diameters": {"distribution": "uniform", "min": 0.02, "max": 0.03}}
     cfg = tp.Config().replace(seed=2, deposition={**base, "relax_tolerance": 1e-4}, output={"snapshot_every": 0.5})
-    run = tp.deposit(cfg, out=tmp_path / "relaxed", progress=False)
+    run = tp.deposit(cfg, out=tmp_path / "relaxed", progress=False, simulation=make_sim(cfg, capacity=10))
     summary = json.loads((tmp_path / "relaxed" / "summary.json").read_text())
     relax = summary["relax"]
     assert summary["settled"] and relax["relaxed"] and relax["load_error"] <= 1e-4
@@ -24,7 +24,8 @@ def test_relaxed_pile_puts_its_weight_on_the_floor(tmp_path):
     final = run.final
     floor = final.contacts.normal_force[final.contacts.j == -1].sum()
     assert floor == pytest.approx(final.mass.sum() * 9.81, rel=1e-4)
-    plain = tp.deposit(cfg.replace(deposition={"relax_tolerance": None}), out=tmp_path / "plain", progress=False)
+    plain_cfg = cfg.replace(deposition={"relax_tolerance": None})
+    plain = tp.deposit(plain_cfg, out=tmp_path / "plain", progress=False, simulation=make_sim(plain_cfg, capacity=10))
     assert "relax" not in json.loads((tmp_path / "plain" / "summary.json").read_text())
     assert plain.final.time <= final.time
 

@@ -73,13 +73,13 @@ def test_a_line_that_reaches_a_wall_is_refused():
                         deposition={"source": "line", "source_width": 0.4, "drop_point": [0.0, 0.8]})
 
 
-def test_a_rained_deposition_releases_at_the_planned_points(tmp_path):
+def test_a_rained_deposition_releases_at_the_planned_points(tmp_path, make_sim):
     """A tiny line-source run: each disc is in the frame of its release at (x0 + offset, h0)
     exactly (the frames are written at the releases, before the disc has moved)."""
     cfg = tp.Config().replace(seed=4, deposition={"n_discs": 4, "source": "line", "source_width": 0.4,
                                                   "drop_point": [0.0, 0.3], "final_settle_max": 0.05},
                               output={"snapshot_every": 0.1})
-    run = tp.deposit(cfg, out=tmp_path / "run", progress=False)
+    run = tp.deposit(cfg, out=tmp_path / "run", progress=False, simulation=make_sim(cfg, capacity=4))
     _, offsets = release_plan(cfg)
     for k in range(4):
         frame = run.snapshots[k]
