@@ -312,3 +312,22 @@ def test_without_the_floor_the_base_is_the_containers_bottom():
     x, p, shear = an.base_pressure(snap, bins=5)
     dx = x[1] - x[0]
     assert p.sum() * dx == pytest.approx(6.0, rel=1e-12) and shear.sum() * dx == pytest.approx(0.2, rel=1e-12)
+
+
+def test_field_and_binned_base_pressure_agree_in_sign_and_size():
+    """One disc on the floor with F_n = 2 N and F_t = 0.5 N: through the line y = R / 2 (the
+    floor contact's branch vector crosses it) the field's p and shear (w = R / 20) integrate to
+    the floor's 2 N and the binned shear's 0.5 N, within 1e-3: the same signs."""
+    c = Contacts(i=np.array([0], np.int32), j=np.array([-1], np.int32), normal_force=np.array([2.0]),
+                 tangential_force=np.array([0.5]), overlap=np.zeros(1), static=np.ones(1, bool), delta_t=np.zeros(1))
+    z = np.zeros((1, 2))
+    snap = Snapshot(time=0.0, position=np.array([[0.0, R]]), velocity=z, angle=np.zeros(1), omega=np.zeros(1),
+                    radius=np.full(1, R), mass=np.full(1, 0.05), order=np.arange(1), force=z.copy(), contacts=c)
+    w = R / 20
+    cg = an.coarse_grain(snap, width=w, grid=(np.arange(-2 * R, 2 * R, w / 2), np.arange(-R, 3 * R, w / 2)))
+    fx, fp, fs = an.field_base_pressure(cg, R / 2)
+    dx = fx[1] - fx[0]
+    assert fp.sum() * dx == pytest.approx(2.0, rel=1e-3)
+    assert fs.sum() * dx == pytest.approx(0.5, rel=1e-3)
+    binned = an.base_pressure(snap, bins=np.array([-R, R]))
+    assert binned[2][0] * 2 * R == pytest.approx(0.5, rel=1e-12)

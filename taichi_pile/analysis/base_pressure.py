@@ -144,10 +144,13 @@ def pressure_dip(snap: Snapshot, width: float | None = None, widths=None, centre
 
 def field_base_pressure(cg, y: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """x, p and shear from a coarse-grained field (analysis.coarse_grain) on its grid row
-    nearest height y: p = sigma_yy, shear = sigma_yx (the traction on a horizontal line)."""
+    nearest height y: p = sigma_yy, the downward load through the line, and shear = -sigma_yx,
+    the force along +x that the material above the line puts on what is below it, as
+    base_pressure's shear is the discs' on the floor (sigma_yx, branch vector up and force on
+    the upper disc, is the force on the material above)."""
     k = int(np.argmin(np.abs(cg.y - y)))
     s = cg.stress[k]
-    return cg.x.copy(), s[:, 1, 1].copy(), s[:, 1, 0].copy()
+    return cg.x.copy(), s[:, 1, 1].copy(), -s[:, 1, 0]
 
 
 def floor_pressure(snap: Snapshot, bin_width: float | None = None, centre: float | None = None,
