@@ -12,17 +12,18 @@ of the pile's structure.
 The modules, lowest first: envelope (the upper envelope of a set of discs), pile (which discs
 make the pile), surface (the pile's surface), context (PileContext: the pile and its surface,
 found once per snapshot), repose (the angle of repose), packing (packing fraction, voids,
-hexagonal order), contacts (coordination, forces, orientations, the floor), events
-(rearrangements between frames), stress (each disc's Love-Weber stress and the contacts'
-geometry), coarse_grain (density, velocity and stress fields on a grid), base_pressure (the
-floor's load as a profile, and the dip under the apex), report (everything together, the schema, the table, the JSON).
+hexagonal order), base_pressure (the floor's load as a profile, and the dip under the apex),
+contacts (coordination, forces, orientations), events (rearrangements between frames), stress
+(each disc's Love-Weber stress and the contacts' geometry), coarse_grain (density, velocity
+and stress fields on a grid), stress_files (the stress results as files), report (everything
+together, the schema, the table, the JSON).
 Two modules measure containers: silo (the discharge through an orifice, its steady rate, the
 Beverloo fit) and drum (a rotating drum's free-surface angle, its avalanches, the flow regime).
 The figures of these numbers are in taichi_pile.viz.figures and taichi_pile.viz.container_figures.
 """
 
-from .base_pressure import (DIP_WIDTH, DIP_WIDTHS, apex_x, base_pressure, field_base_pressure, floor_pressure,
-                            pressure_dip, smoothed_base_pressure)
+from .base_pressure import (DIP_WIDTH, DIP_WIDTHS, apex_x, base_key, base_pressure, field_base_pressure,
+                            floor_pressure, pressure_dip, smoothed_base_pressure)
 from .coarse_grain import KERNELS, CoarseGrained, CoarseGrainError, coarse_grain
 from .contacts import (contact_angles, contact_modes, coordination, fabric_tensor, normal_force_distribution,
                        orientation_distribution)
@@ -39,8 +40,8 @@ from .report import (FIELDS, SCHEMA, TABLE, Field, aggregate, analyze, analyze_r
                      write_analysis)
 from .silo import (STEADY_RANGE, BeverlooFit, DischargeRate, Orifice, SiloDischarge, SteadyRate, discharge,
                    discharge_rate, fit_beverloo, steady_rate)
-from .stress_files import STRESS_FILES, stress_summary, write_stress_files
 from .stress import ContactGeometry, contact_geometry, disc_areas, principal_stresses, pressure, stress, total_virial
+from .stress_files import STRESS_FILES, stress_summary, write_stress_files
 from .surface import closed_profile, depth_below_surface, eroded_profile, opened_profile, surface
 
 _components = components  # the name tests/test_analysis.py has always used
