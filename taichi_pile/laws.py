@@ -47,14 +47,27 @@ def paper_tangential_damping(m_small, k_t):
     return 2.0 * (m_small * k_t) ** 0.5
 
 
+def static_damping(gamma_t, gamma_n):
+    """One static contact's damping in the stability index: C_i = dt sum(gamma_t + gamma_n) / m_i
+    (MODEL.md section 6). The engine sums it over a disc's static contacts and divides by the
+    mass once per disc."""
+    return gamma_t + gamma_n
+
+
+def rotation_damping(gamma_t):
+    """The rotational share, in the same units: gamma_t R^2 / I = 2 gamma_t / m (I = m R^2 / 2),
+    so 2 gamma_t before the division by m."""
+    return 2.0 * gamma_t
+
+
 def static_rate(gamma_t, gamma_n, m):
     """One static contact's share of C_i / dt: (gamma_t + gamma_n) / m_i (MODEL.md section 6)."""
-    return (gamma_t + gamma_n) / m
+    return static_damping(gamma_t, gamma_n) / m
 
 
 def rotation_rate(gamma_t, m):
     """The rotational share of C_i / dt: gamma_t R^2 / I = 2 gamma_t / m, since I = m R^2 / 2."""
-    return 2.0 * gamma_t / m
+    return rotation_damping(gamma_t) / m
 
 
 def effective_radius(r_i, r_j):

@@ -214,10 +214,10 @@ class ContactForces:
             p, i, key, n, delta, v_rel, m_i, m_i, r_i * w_i, roll, old, new, slot, table, dt, True)
         f_sum = f_i + f
         tau_sum = tau_i + -r_i * f_t
-        rate_sum = rate_i + static * self._stability_rate(gamma_t, gamma_n, m_i)
+        rate_sum = rate_i + static * self._static_damping(gamma_t, gamma_n)
         if ti.static(self.rotation):
             tau_sum += torque_r
-            rate_sum += slope_r / discs.inertia[i]
+            rate_sum += slope_r * m_i / discs.inertia[i]
         return f_sum, tau_sum, rate_sum, static
 
     @ti.func
@@ -304,21 +304,23 @@ class ContactForces:
                 else:
                     f_i -= f  # Newton's third law, exactly: the owner's force, reversed
                 tau_i += -r_i * f_t  # -R F_t on both discs of a pair
-                rate_i += static * self._stability_rate(gamma_t, gamma_n, m_i)
+                rate_i += static * self._static_damping(gamma_t, gamma_n)
                 if ti.static(self.rotation):  # the rolling torque: +M on the owner, -M on the other
                     tau_i += ti.select(owns, torque_r, -torque_r)
-                    rate_i += slope_r / discs.inertia[i]
+                    rate_i += slope_r * m_i / discs.inertia[i]
                 n_static_i += static
                 if local:  # j's share (half lists: always; blocks: j of i's block)
                     discs.force[row, j] = discs.force[row, j] - f
-                    rate_j = static * self._stability_rate(gamma_t, gamma_n, m_b)
+                    rate_j = static * self._static_damping(gamma_t, gamma_n)
                     if ti.static(self.rotation):
                         discs.torque[row, j] = discs.torque[row, j] + (-r_b * f_t - torque_r)
-                        rate_j += slope_r / discs.inertia[j]
+                        rate_j += slope_r * m_b / discs.inertia[j]
                     discs.stability_rate[row, j] = discs.stability_rate[row, j] + rate_j
                     discs.n_static[row, j] = discs.n_static[row, j] + static
                 deepest = ti.max(deepest, reach - dist)
-                deepest_ratio = ti.max(deepest_ratio, (reach - dist) / ti.min(r_a, r_b))
+                r_min = ti.min(r_a, r_b)
+                if reach - dist > deepest_ratio * r_min:  # divide for a new largest ratio only
+                    deepest_ratio = (reach - dist) / r_min
         if slot > table.max_contacts:
             errors.record(ERR_CONTACT_OVERFLOW, i, ti.cast(slot, ti.f64))
             slot = table.max_contacts
@@ -334,9 +336,11 @@ class ContactForces:
         discs.n_static[row, i] = discs.n_static[row, i] + n_static_i
 
     @ti.func
-    def _stability_rate(self, gamma_t, gamma_n, m):
-        """One static contact's share of C / dt for a disc of mass m (laws.py)."""
-        rate = lawf.static_rate(gamma_t, gamma_n, m)
+    def _static_damping(self, gamma_t, gamma_n):
+        """One static contact's share of a disc's C m / dt (laws.py): the corrector divides the
+        sum by the disc's mass once, not each contact's share (the anchor's way: a division
+        per disc, not one per contact and side, and not one that feeds the motion)."""
+        rate = lawf.static_damping(gamma_t, gamma_n)
         if ti.static(self.rotation):
-            rate += lawf.rotation_rate(gamma_t, m)
+            rate += lawf.rotation_damping(gamma_t)
         return rate

@@ -552,7 +552,7 @@ class Simulation:
         if ti.static(self.rotation):
             alpha = ti.Vector([self.discs.torque[0, i] / self.discs.inertia[i]])
             self.discs.gear_phi[i] = gear_correct(self.discs.gear_phi[i], half_dt2 * alpha, c)
-        c_i = dt * self.discs.stability_rate[0, i]
+        c_i = dt * self.discs.stability_rate[0, i] / m  # (the force phase sums the static damping)
         if c_i > self._max_c[None]:
             old = ti.atomic_max(self._max_c[None], c_i)
             if c_i > old:

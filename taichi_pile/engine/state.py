@@ -40,7 +40,7 @@ class DiscState:
         self.inertia = ti.field(f64)
         self.force = ti.Vector.field(2, f64)  # contact force of the last evaluation ([0, k]: the total)
         self.torque = ti.field(f64)
-        self.stability_rate = ti.field(f64)  # C_i / dt: sum over static contacts of gamma / m (section 6)
+        self.stability_rate = ti.field(f64)  # C_i m_i / dt: the sum over static contacts of gamma (section 6)
         self.n_static = ti.field(i32)
         self.x_build = ti.Vector.field(2, f64)  # position at the last neighbour-list build
         # a glued disc never moves and takes part in contacts; the laws see it as of infinite
