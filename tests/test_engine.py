@@ -500,7 +500,8 @@ def test_serial_and_parallel_kernels_agree(make_sim):
 
 @pytest.mark.parametrize("mode", ["serial", "parallel"])
 def test_the_phase_profile_steps_as_advance_does(make_sim, mode):
-    """Simulation.profile runs the same phases, one kernel each: the same state bit for bit."""
+    """Simulation.profile runs the phases advance() runs (Simulation.step_phases), one kernel
+    each: the same state bit for bit."""
     from taichi_pile.experiments.bench import dense_bed
 
     bed = dense_bed(10_000)
@@ -515,7 +516,9 @@ def test_the_phase_profile_steps_as_advance_does(make_sim, mode):
             sim.advance(100)
             if profiled:
                 p = sim.profile(99)
-                assert p["steps"] == 99 and set(p["seconds"]) == {"predict", "rebuild", "forces", "correct"}
+                assert p["steps"] == 99 and list(p["seconds"]) == [name for name, _ in sim.step_phases()]
+                assert list(p["seconds"]) == ({"serial": ["predict", "rebuild", "forces", "correct"],
+                                               "parallel": ["rebuild", "forces", "correct+predict"]}[mode])
             else:
                 sim.advance(100)
         snaps.append(sim.snapshot())

@@ -1,7 +1,8 @@
-"""Where a time step spends its time: each phase of Simulation._step run as its own kernel,
-synchronised and timed. For benchmarks and `taichi-pile bench`, not for production runs:
-a launch and a synchronisation per phase cost some 20-100 us, which is small against a dense
-step of 1e4 discs and more, but dominates a step of a few hundred discs.
+"""Where a time step spends its time: each phase of Simulation.step_phases() (the phases
+advance() runs, in its order) run as its own kernel, synchronised and timed. For benchmarks and
+`taichi-pile bench`, not for production runs: a launch and a synchronisation per phase cost
+some 20-100 us, which is small against a dense step of 1e4 discs and more, but dominates a
+step of a few hundred discs.
 """
 
 import time
@@ -9,8 +10,6 @@ import time
 import taichi as ti
 
 from .lanes import cut_in_two
-
-PHASES = ("predict", "rebuild", "forces", "correct")
 
 
 @ti.data_oriented
@@ -24,34 +23,42 @@ class PhaseProfiler:
 
     def run(self, steps: int) -> dict:
         """Advance 1 + `steps` steps: one untimed (the kernels compile at their first call),
-        then `steps` timed; seconds per phase, and the neighbour rebuilds among them."""
+        then `steps` timed; seconds per phase, and the neighbour rebuilds among them. The state
+        is left corrected, as advance() leaves it."""
         sim = self.sim
-        phases = dict(zip(PHASES, (sim._phase_predict, sim._phase_rebuild, sim._phase_forces, sim._phase_correct)))
+        phases = sim.step_phases()
+        walls = sim._kernel_walls()
+        two = self.serial and cut_in_two(sim.n_discs)  # which serial kernel advance() runs
+        if not self.serial:  # the parallel mode predicts before its first step (advance)
+            self._kernel_phase(sim._phase_predict, walls, two)
         sim.table.record[None] = int(steps == 0)
         # the untimed step runs every phase, so that all compile here (a build with no
         # request runs loops of no trips)
-        walls = sim._kernel_walls()
-        two = self.serial and cut_in_two(sim.n_discs)  # which serial kernel advance() runs
-        for name, phase in phases.items():
-            self._kernel_phase(phase, walls, name != "correct", two)
-        self._kernel_flip()
-        sim._steps += 1
-        seconds = dict.fromkeys(PHASES, 0.0)
+        self._step(phases, walls, two, last=steps == 0)
+        seconds = {name: 0.0 for name, _ in phases}
         builds = sim.neighbour_builds
         ti.sync()
         for k in range(int(steps)):
             sim.table.record[None] = int(k + 1 == steps)  # as in advance(): the last step's forces
-            for name, phase in phases.items():
-                t0 = time.perf_counter()
-                if self._runs(name):
-                    self._kernel_phase(phase, walls, name != "correct", two)
-                if name == "correct":
-                    self._kernel_flip()
-                ti.sync()
-                seconds[name] += time.perf_counter() - t0
-        sim._steps += int(steps)
+            self._step(phases, walls, two, last=k + 1 == steps, seconds=seconds)
+        sim._steps += 1 + int(steps)
         sim._check()
         return {"steps": int(steps), "seconds": seconds, "rebuilds": sim.neighbour_builds - builds}
+
+    def _step(self, phases, walls, two, last: bool, seconds: dict | None = None) -> None:
+        """One step, phase by phase, each timed into `seconds` (if given). The parallel mode's
+        last step corrects without predicting, as advance()'s last step does."""
+        for k, (name, phase) in enumerate(phases):
+            t0 = time.perf_counter()
+            if name == "correct+predict" and last:
+                phase = self.sim._phase_correct
+            if self._runs(name):
+                self._kernel_phase(phase, walls, two)
+            if k + 1 == len(phases):  # the step's end
+                self._kernel_flip()
+            if seconds is not None:
+                ti.sync()
+                seconds[name] += time.perf_counter() - t0
 
     def _runs(self, name: str) -> bool:
         """Whether the phase runs now: as in advance(), the parallel mode launches the build
@@ -60,25 +67,15 @@ class PhaseProfiler:
         return name != "rebuild" or self.serial or bool(self.sim.grid.rebuild_requested[None])
 
     @ti.kernel
-    def _kernel_phase(self, phase: ti.template(), walls: ti.template(), meets_walls: ti.template(),
-                      two: ti.template()):
-        """One phase; meets_walls: it takes the walls (every phase but the corrector); two: the
-        world is cut in two lanes (Simulation._phase_predict)."""
+    def _kernel_phase(self, phase: ti.template(), walls: ti.template(), two: ti.template()):
+        """One phase; two: the world is cut in two lanes (Simulation._phase_predict)."""
         n = self.sim.discs.n[None]
         if ti.static(self.serial):  # as inside the many-steps kernel: every loop serial
             ti.loop_config(serialize=True)
             for _ in range(1):
-                self._run_phase(phase, n, walls, meets_walls, two)
+                phase(n, walls, two)
         else:
-            self._run_phase(phase, n, walls, meets_walls, two)
-
-    @ti.func
-    def _run_phase(self, phase: ti.template(), n, walls: ti.template(), meets_walls: ti.template(),
-                   two: ti.template()):
-        if ti.static(meets_walls):
             phase(n, walls, two)
-        else:
-            phase(n, two)
 
     @ti.kernel
     def _kernel_flip(self):

@@ -491,7 +491,7 @@ class Simulation:
             self.forces.evaluate(i, lo, lane, self.discs, self.grid, walls, self.table, self.errors, dt)
 
     @ti.func
-    def _phase_correct(self, n, two: ti.template()):
+    def _phase_correct(self, n, walls: ti.template(), two: ti.template()):
         if ti.static(two):
             for lane in range(LANES):
                 self._correct_lane(lane, n, True)
@@ -587,11 +587,29 @@ class Simulation:
                 self.lanes.balance(n, self.grid.n_neighbours)
 
     @ti.func
+    def _phase_correct_and_predict(self, n, walls: ti.template(), two: ti.template()):
+        """The parallel mode's correction with the next step's prediction in the same pass,
+        the walls moved to that step's time, as _kernel_step_parallel runs them in all but the
+        last step of an advance."""
+        self._phase_correct_predict(n, 1)
+        self._move_walls(walls, self.grid.rebuild_requested)
+
+    def step_phases(self) -> tuple:
+        """The phases of a time step in the order advance() runs them, as (name, func), each
+        func(n, walls, two) a ti.func: the serial kernel's step (_step) is these, and the
+        profiler times them one by one. The parallel mode corrects each disc and predicts its
+        next step in one pass, and launches the build only when that prediction asks for it;
+        its first prediction comes before the first step, and its last step corrects only."""
+        if self.kernel_mode == "serial":
+            return (("predict", self._phase_predict), ("rebuild", self._phase_rebuild),
+                    ("forces", self._phase_forces), ("correct", self._phase_correct))
+        return (("rebuild", self._phase_rebuild), ("forces", self._phase_forces),
+                ("correct+predict", self._phase_correct_and_predict))
+
+    @ti.func
     def _step(self, n, walls: ti.template(), two: ti.template()):
-        self._phase_predict(n, walls, two)
-        self._phase_rebuild(n, walls, two)
-        self._phase_forces(n, walls, two)
-        self._phase_correct(n, two)
+        for _name, phase in ti.static(self.step_phases()):
+            phase(n, walls, two)
         self._clock[None] += 1
 
     @ti.kernel
@@ -668,7 +686,7 @@ class Simulation:
         n = self.discs.n[None]
         self.table.record[None] = record
         self._phase_forces(n, walls, False)
-        self._phase_correct_predict(n, predict_next)
+        self._phase_correct_predict(n, predict_next)  # (a loop under an `if` would not be parallel)
         self._clock[None] += 1
         self.table.parity[None] = 1 - self.table.parity[None]
         if predict_next:
