@@ -7,6 +7,7 @@ cannot be written) ends in one line on stderr naming the key or file, and exit s
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import shutil
 import sys
@@ -72,6 +73,7 @@ def _free_run_dir(name: str) -> Path:
 
 def cmd_run(args) -> int:
     import taichi_pile as tp
+    from .io import lock
 
     if args.resume:
         return cmd_resume(args)
@@ -81,12 +83,33 @@ def cmd_run(args) -> int:
         cfg = cfg.with_values(overrides)
     name = Path(args.config).stem if args.config else PAPER_RUN
     out = Path(args.out) if args.out else _free_run_dir(name)
-    if out.exists() and any(out.iterdir()):
-        if not args.overwrite:
-            return _error(f"{out}: exists and is not empty; choose another --out or pass --overwrite")
-        if not (out / "manifest.json").exists():
-            return _error(f"{out}: --overwrite only replaces a run directory (it has no manifest.json)")
-        shutil.rmtree(out)
+    if not out.is_dir():
+        return _start(tp, cfg, out, args)  # the run creates and locks it
+    # held from the checks to the end of the new run: a live run is never deleted or mixed
+    with lock.locked(out, "overwrite it" if args.overwrite else "start a run"):
+        if any(p.name != lock.LOCK_FILE for p in out.iterdir()):
+            if not args.overwrite:
+                return _error(f"{out}: exists and is not empty; choose another --out or pass --overwrite")
+            if not (out / "manifest.json").exists():
+                return _error(f"{out}: --overwrite only replaces a run directory (it has no manifest.json)")
+            _empty(out)
+        return _start(tp, cfg, out, args)
+
+
+def _empty(directory: Path) -> None:
+    """Remove everything in a run directory but its lock file (which the caller holds)."""
+    from .io import lock
+
+    for p in directory.iterdir():
+        if p.name == lock.LOCK_FILE:
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink()
+
+
+def _start(tp, cfg, out: Path, args) -> int:
     d = cfg.deposition
     print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
           f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
@@ -131,14 +154,30 @@ def cmd_movie(args) -> int:
     cfg = runs[0].config
     name = "_vs_".join(r.path.name for r in runs)
     out = Path(args.out) if args.out else Path(cfg.output.movie_dir) / f"{name}.mp4"
-    path = tp.write_movie(runs if len(runs) > 1 else runs[0], out, fps=args.fps or cfg.output.fps,
-                          colour_by=args.colour_by or cfg.output.colour_by,
-                          force_network=args.force_network, width=args.width, progress=True,
-                          camera=args.camera, follow=args.follow, events=args.events,
-                          t_from=args.t_from, t_to=args.t_to, speed=args.speed,
-                          reference_frame=args.reference_frame)
+    with _writing_analysis(runs, args.events):
+        path = tp.write_movie(runs if len(runs) > 1 else runs[0], out,
+                              fps=cfg.output.fps if args.fps is None else args.fps,
+                              colour_by=args.colour_by or cfg.output.colour_by,
+                              force_network=args.force_network, width=args.width, progress=True,
+                              camera=args.camera, follow=args.follow, events=args.events,
+                              t_from=args.t_from, t_to=args.t_to, speed=args.speed,
+                              reference_frame=args.reference_frame)
     print(path)
     return 0
+
+
+def _writing_analysis(runs, events: bool) -> contextlib.ExitStack:
+    """The locks of the run directories that --events may write analysis.json into."""
+    from .io import lock
+
+    stack = contextlib.ExitStack()
+    try:
+        for run in runs if events else []:
+            stack.enter_context(lock.locked(run.path, "write its analysis for --events"))
+    except BaseException:
+        stack.close()
+        raise
+    return stack
 
 
 def cmd_still(args) -> int:
@@ -146,19 +185,23 @@ def cmd_still(args) -> int:
     from .viz.movie import write_still
 
     runs = [tp.load_run(d) for d in args.run_dir]
-    path = write_still(runs if len(runs) > 1 else runs[0], args.out, time=args.time, width=args.width,
-                       colour_by=args.colour_by or runs[0].config.output.colour_by,
-                       force_network=args.force_network, frame=args.frame, camera=args.camera,
-                       events=args.events, reference_frame=args.reference_frame)
+    with _writing_analysis(runs, args.events):
+        path = write_still(runs if len(runs) > 1 else runs[0], args.out, time=args.time, width=args.width,
+                           colour_by=args.colour_by or runs[0].config.output.colour_by,
+                           force_network=args.force_network, frame=args.frame, camera=args.camera,
+                           events=args.events, reference_frame=args.reference_frame)
     print(path)
     return 0
 
 
 def cmd_report(args) -> int:
     import taichi_pile as tp
+    from .io import lock
     from .viz.report import write_report
 
-    path = write_report(tp.load_run(args.run_dir), width=args.width, progress=True)
+    run = tp.load_run(args.run_dir)
+    with lock.locked(run.path, "write its report"):  # report.html and its files go into the run
+        path = write_report(run, width=args.width, progress=True)
     print(path)
     return 0
 
@@ -166,11 +209,13 @@ def cmd_report(args) -> int:
 def cmd_analyze(args) -> int:
     import taichi_pile as tp
     from . import analysis
+    from .io import lock
     from .viz.figures import write_figures
 
     run = tp.load_run(args.run_dir)
-    report = analysis.write_analysis(run, progress=True)
-    figures = write_figures(run.final, report["results"], run.path)
+    with lock.locked(run.path, "write its analysis"):  # analysis.json and the figures go into the run
+        report = analysis.write_analysis(run, progress=True)
+        figures = write_figures(run.final, report["results"], run.path)
     print(analysis.format_table(report["results"]))
     print("\nwrote " + ", ".join(str(f) for f in report["files"] + figures))
     return 0

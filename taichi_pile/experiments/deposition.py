@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import Config
+from ..io import lock
 from ..io.rundir import Run, RunWriter
 from ..io.snapshot import RunError
 from .. import processes
@@ -92,11 +93,31 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     order following the pile's (a layered deposit: fine onto coarse, one material onto
     another); the frames and the analysis of the new run show both layers.
     """
+    out = Path(out)
+    if resume:
+        if not out.is_dir():
+            raise RunError(f"{out}: no such run directory")
+        with lock.locked(out, "resume the run"):
+            return _resume(cfg, out, progress)
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunError(f"{out}: cannot create the run directory ({exc.strerror or exc})") from None
+    try:
+        with lock.locked(out, "start a run"):  # one writer per run directory
+            return _deposit(cfg, out, progress, simulation, start_from)
+    finally:
+        if created and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # refused before anything was written: leave nothing behind
+
+
+def _deposit(cfg, out: Path, progress: bool, simulation, start_from) -> Run:
     from ..engine.simulation import Simulation
 
-    if resume:
-        return _resume(cfg, Path(out), progress)
     cfg = cfg if cfg is not None else Config()
+    if (out / "manifest.json").exists():  # before the kernels compile (RunWriter checks again)
+        raise RunError(f"{out}: a run already exists here; choose another --out or remove it")
     if start_from is not None:
         if simulation is not None:
             raise RunError("simulation: cannot be given with start_from (the world holds the old pile)")
