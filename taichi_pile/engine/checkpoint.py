@@ -36,7 +36,7 @@ from taichi.lang.field import Field
 
 from ..io.atomic import write_atomic
 from .field_pack import FieldPack
-from ..io.snapshot import RunError
+from ..io.snapshot import RunError, read_npz
 
 FORMAT = "taichi-pile-checkpoint"
 # 1: records and lists in fixed slots a disc; 2: packed (contacts.py, grid.py); 3: the force
@@ -96,16 +96,18 @@ def save(sim, path: str | Path, extra: dict[str, np.ndarray] | None = None) -> P
 
 def _open(path: Path) -> dict[str, np.ndarray]:
     """All arrays of a checkpoint file, after checking its format and version."""
+    if not path.exists():
+        raise CheckpointError(f"{path}: no such checkpoint file")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except FileNotFoundError:
-        raise CheckpointError(f"{path}: no such checkpoint file") from None
-    except (OSError, ValueError, EOFError) as exc:
-        raise CheckpointError(f"{path}: not a readable checkpoint (.npz) file ({exc})") from None
-    if "format" not in arrays or str(arrays["format"]) != FORMAT:
+        arrays = read_npz(path, "checkpoint (.npz)")  # truncated or corrupt: one line naming it
+    except RunError as exc:
+        raise CheckpointError(str(exc)) from None
+    if "format" not in arrays or arrays["format"].shape != () or str(arrays["format"]) != FORMAT:
         raise CheckpointError(f"{path}: not a taichi-pile checkpoint (no format {FORMAT!r})")
-    version = int(arrays.get("version", -1))
+    try:
+        version = int(arrays.get("version", -1))
+    except (TypeError, ValueError):
+        version = -1
     if version != VERSION:
         raise CheckpointError(f"{path}: checkpoint format version {version}; this taichi-pile reads version {VERSION}")
     return arrays
@@ -128,10 +130,13 @@ def load(cls, path: str | Path):
         capacity = int(arrays["capacity"])
         saved_structure = json.loads(str(arrays["structure"]))
         python_state = json.loads(str(arrays["python_state"]))
-    except (KeyError, ValueError, tomllib.TOMLDecodeError) as exc:
-        raise CheckpointError(f"{path}: incomplete or corrupt checkpoint ({exc})") from None
-    except ConfigError as exc:
+        python_state = {key: python_state[key] for key in PYTHON_STATE}
+        if not isinstance(saved_structure, dict):
+            raise ValueError("structure is not a table")
+    except ConfigError as exc:  # a ValueError too: first
         raise CheckpointError(f"{path}: its configuration is not valid here ({exc})") from None
+    except (KeyError, ValueError, TypeError, tomllib.TOMLDecodeError) as exc:
+        raise CheckpointError(f"{path}: incomplete or corrupt checkpoint ({type(exc).__name__}: {exc})") from None
     sim = cls(cfg, capacity=capacity)
     restore(sim, arrays, path)
     for key in PYTHON_STATE:

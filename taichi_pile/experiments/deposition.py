@@ -38,7 +38,7 @@ import numpy as np
 from ..config import Config
 from ..io import lock
 from ..io.rundir import Run, RunWriter
-from ..io.snapshot import RunError
+from ..io.snapshot import RunError, file_digest
 from .. import processes
 from ..progress import ProgressBar
 
@@ -154,16 +154,46 @@ def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
         if run.complete:
             raise RunError(f"{out}: the run is complete; there is nothing to resume")
         raise RunError(f"{path}: missing; the run stopped before its first checkpoint: start it again")
+    try:
+        state = json.loads(str(read_extra(path)["deposition"]))
+        manifest = state.pop("manifest")
+        frames = manifest["frames"]
+        if not isinstance(frames, list) or not all(isinstance(e, dict) and "file" in e for e in frames):
+            raise ValueError("its manifest has no list of frames")
+    except (KeyError, ValueError, TypeError, AttributeError) as exc:
+        raise RunError(f"{path}: incomplete or corrupt checkpoint (the deposition's state: {exc})") from None
+    _check_listed_frames(out, frames, path)  # before the kernels compile
     sim = Simulation.load(path)
     if cfg is not None and cfg != sim.cfg:
         raise ValueError(f"cfg: differs from the configuration of the run in {out}; "
                          f"resume with cfg=None (or the run's own configuration)")
-    state = json.loads(str(read_extra(path)["deposition"]))
-    with RunWriter.reopen(out, state.pop("manifest"), background=background_frames()) as writer:
+    with RunWriter.reopen(out, manifest, background=background_frames()) as writer:
         deposition = _Deposition(sim.cfg, sim, writer, progress)
         deposition.restore(state)
         deposition.run()
     return Run(out)
+
+
+def _check_listed_frames(out: Path, frames: list[dict], checkpoint: Path) -> None:
+    """Every frame the checkpoint's manifest lists is on disk as it was written (its size and
+    SHA-256, where the manifest has them): a resumed run goes on after those frames and
+    would otherwise end 'complete' with a frame missing or damaged. Refuses naming the first."""
+    bad = []
+    for entry in frames:
+        path = out / entry["file"]
+        if not path.is_file():
+            bad.append((path, "missing"))
+        elif "sha256" in entry:
+            digest = file_digest(path)
+            if digest["bytes"] != entry.get("bytes"):
+                bad.append((path, f"{digest['bytes']} bytes, {entry.get('bytes')} when written"))
+            elif digest["sha256"] != entry["sha256"]:
+                bad.append((path, "its checksum differs from the one recorded when it was written"))
+    if bad:
+        (path, why), more = bad[0], len(bad) - 1
+        raise RunError(f"{path}: listed by {checkpoint.name} but {why}"
+                       f"{f' (and {more} more frames)' if more else ''}; the run cannot be resumed "
+                       f"with its frames whole: start it again")
 
 
 def background_frames() -> bool:

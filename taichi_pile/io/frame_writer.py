@@ -32,8 +32,11 @@ _WRITERS = {"npz": write_npz, "json": write_json_atomic}
 class SyncFiles:
     """Writes each file at once, in the calling process."""
 
+    def __init__(self):
+        self.digests: dict[str, dict] = {}  # each .npz written: its size and SHA-256, by path
+
     def write_npz(self, path: Path, arrays: dict) -> None:
-        write_npz(path, arrays)
+        self.digests[str(path)] = write_npz(path, arrays)
 
     def write_json(self, path: Path, data: Any) -> None:
         write_json_atomic(path, data)
@@ -54,6 +57,7 @@ class FrameWorker:
         self._process = processes.start(_serve, (child,), "taichi-pile frame writer")
         child.close()  # so that a helper that dies shows as the end of the pipe
         self._pending: list[str] = []  # the files handed over and not yet reported written
+        self.digests: dict[str, dict] = {}  # each .npz reported written: its size and SHA-256
         self._failure: str | None = None  # the first failure, once it has been raised
         self._closed = False
 
@@ -112,6 +116,8 @@ class FrameWorker:
         if status == "failed":
             self._failure = f"{path}: could not be written ({detail}); the run stops here"
             raise RunError(self._failure)
+        if status == "written" and detail is not None:
+            self.digests[path] = detail
         if status == "skipped" and self._failure is None:  # the failure itself was lost
             self._failure = f"{path}: not written (the frame writer stopped after a failure)"
             raise RunError(self._failure)
@@ -140,9 +146,9 @@ def _serve(conn) -> None:
             conn.send(("skipped", path, None))
             continue
         try:
-            _WRITERS[kind](Path(path), data)
+            digest = _WRITERS[kind](Path(path), data)  # an .npz's size and SHA-256, else None
         except BaseException as exc:  # the run's process decides what a failure means
             failed = True
             conn.send(("failed", path, f"{type(exc).__name__}: {exc}"))
         else:
-            conn.send(("written", path, None))
+            conn.send(("written", path, digest))

@@ -26,7 +26,7 @@ import numpy as np
 
 from .atomic import write_json_atomic
 from .frame_writer import FrameWorker, SyncFiles
-from .snapshot import RunError, Snapshot
+from .snapshot import RunError, Snapshot, file_digest, write_npz
 
 RUN_FORMAT = "taichi-pile-run"
 RUN_FORMAT_VERSION = 1
@@ -77,12 +77,25 @@ class RunWriter:
         self.close()
 
     def _write_manifest(self) -> None:
+        self._record_digests()
         self.files.write_json(self.path / "manifest.json", self.manifest)
         self._manifest_written = time.monotonic()
 
     def drain(self) -> None:
-        """Wait until every frame handed over is on disk (raises a failure to write one)."""
+        """Wait until every frame handed over is on disk (raises a failure to write one);
+        the manifest then holds the size and checksum of each."""
         self.files.drain()
+        self._record_digests()
+
+    def _record_digests(self) -> None:
+        """Each frame's size and SHA-256 into its manifest entry, once its writer has reported
+        it (a checkpoint's manifest, taken after drain(), has them all: --resume checks them)."""
+        for entry in self.manifest["frames"]:
+            if "sha256" not in entry:
+                digest = self.files.digests.pop(str(self.path / entry["file"]), None)
+                if digest is None:
+                    continue
+                entry.update(digest)
 
     def close(self) -> None:
         """End the helper process, if any, after it has written what it holds."""
@@ -109,7 +122,7 @@ class RunWriter:
 
     def finish(self, final: Snapshot, summary: dict[str, Any]) -> None:
         self.drain()  # every frame on disk before the run can look complete
-        final.to_npz(self.path / "final.npz", precision="f64")
+        self.manifest["final_digest"] = write_npz(self.path / "final.npz", final.npz_arrays(precision="f64"))
         write_json_atomic(self.path / "summary.json", summary)
         self.manifest["complete"] = True
         self.manifest["final"] = "final.npz"
@@ -153,10 +166,11 @@ class Run:
             self.manifest = json.loads(mpath.read_text())
         except FileNotFoundError:
             raise RunError(f"{mpath}: missing; {self.path} is not a run directory") from None
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError) as exc:  # JSONDecodeError and UnicodeDecodeError
             raise RunError(f"{mpath}: corrupt manifest ({exc})") from None
-        if self.manifest.get("format") != RUN_FORMAT:
+        if not isinstance(self.manifest, dict) or self.manifest.get("format") != RUN_FORMAT:
             raise RunError(f"{mpath}: not a taichi-pile run manifest")
+        _check_manifest(self.manifest, mpath)
         if not self.manifest.get("complete") and not allow_incomplete:
             raise RunError(f"{self.path}: the run is incomplete (interrupted or still running)")
         self.snapshots = SnapshotSeries(self.path, self.manifest.get("frames", []))
@@ -167,9 +181,12 @@ class Run:
 
     @property
     def config(self):
-        from ..config import Config
+        from ..config import Config, ConfigError
 
-        return Config.from_dict(self.manifest["config"])
+        try:
+            return Config.from_dict(self.manifest["config"])
+        except ConfigError as exc:
+            raise RunError(f"{self.path / 'manifest.json'}: its configuration is not valid ({exc})") from None
 
     @property
     def final(self) -> Snapshot:
@@ -183,14 +200,36 @@ class Run:
     def summary(self) -> dict[str, Any]:
         spath = self.path / "summary.json"
         try:
-            return json.loads(spath.read_text())
+            summary = json.loads(spath.read_text())
         except FileNotFoundError:
             raise RunError(f"{spath}: missing (the run is incomplete)") from None
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError) as exc:  # JSONDecodeError and UnicodeDecodeError
             raise RunError(f"{spath}: corrupt ({exc})") from None
+        if not isinstance(summary, dict):
+            raise RunError(f"{spath}: corrupt (not a JSON table)")
+        return summary
 
     def __repr__(self) -> str:
         return f"Run({str(self.path)!r}, frames={len(self.snapshots)}, complete={self.complete})"
+
+
+def _check_manifest(manifest: dict, mpath: Path) -> None:
+    """The manifest's parts that the readers use, each of its type: a damaged manifest that is
+    still JSON is refused here, naming it, not later with a KeyError."""
+    def bad(what: str) -> RunError:
+        return RunError(f"{mpath}: corrupt manifest ({what})")
+
+    frames = manifest.get("frames", [])
+    if not isinstance(frames, list):
+        raise bad("frames is not a list")
+    for k, e in enumerate(frames):
+        if not (isinstance(e, dict) and isinstance(e.get("file"), str)
+                and isinstance(e.get("time"), (int, float)) and not isinstance(e.get("time"), bool)):
+            raise bad(f"frames[{k}] is not a frame entry with a file and a time")
+    if not isinstance(manifest.get("config"), dict):
+        raise bad("config is not a table")
+    if not isinstance(manifest.get("final", "final.npz"), str):
+        raise bad("final is not a file name")
 
 
 def load_run(path: str | Path, allow_incomplete: bool = False) -> Run:

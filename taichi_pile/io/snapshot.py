@@ -3,6 +3,9 @@ file (.npz). Pure numpy: no Taichi here."""
 
 from __future__ import annotations
 
+import hashlib
+import io
+import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -110,22 +113,85 @@ class Snapshot:
 
     @classmethod
     def from_npz(cls, path: str | Path) -> "Snapshot":
+        """A frame file back; a missing, truncated or corrupt file raises a RunError naming it."""
         path = Path(path)
+        data = read_npz(path, "snapshot frame")
         try:
-            with np.load(path) as data:
-                contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
-                # frames written before walls existed have no frozen/walls/floor: the defaults
-                kw = {f.name: data[f.name] for f in fields(cls)
-                      if f.name not in ("time", "step", "contacts", "floor") and f.name in data}
-                floor = bool(data["floor"]) if "floor" in data else True
-                return cls(time=float(data["time"]), step=int(data["step"]), contacts=contacts, floor=floor, **kw)
-        except FileNotFoundError:
-            raise RunError(f"{path}: frame file is missing") from None
-        except (OSError, KeyError, ValueError, EOFError) as exc:
-            raise RunError(f"{path}: not a readable snapshot frame ({exc})") from None
+            contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
+            # frames written before walls existed have no frozen/walls/floor: the defaults
+            kw = {f.name: data[f.name] for f in fields(cls)
+                  if f.name not in ("time", "step", "contacts", "floor") and f.name in data}
+            floor = bool(data["floor"]) if "floor" in data else True
+            snap = cls(time=float(data["time"]), step=int(data["step"]), contacts=contacts, floor=floor, **kw)
+        except (KeyError, ValueError, TypeError) as exc:
+            raise RunError(f"{path}: not a readable snapshot frame ({type(exc).__name__}: {exc})") from None
+        snap._check_shapes(path)
+        return snap
+
+    def _check_shapes(self, path: Path) -> None:
+        """Every per-disc array of one length N, every contact array of one length M: a file
+        that decodes but does not hold one consistent state is refused, naming it."""
+        n, m = self.n_discs, len(self.contacts)
+        per_disc = {"radius": (n,), "position": (n, 2), "velocity": (n, 2), "force": (n, 2), "angle": (n,), "omega": (n,),
+                    "mass": (n,), "order": (n,), "frozen": (n,)}
+        for name, shape in per_disc.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise RunError(f"{path}: not a readable snapshot frame ({name} has shape "
+                               f"{np.shape(getattr(self, name))}, expected {shape})")
+        for f in fields(self.contacts):
+            if np.shape(getattr(self.contacts, f.name)) != (m,):
+                raise RunError(f"{path}: not a readable snapshot frame (contact_{f.name} has shape "
+                               f"{np.shape(getattr(self.contacts, f.name))}, expected ({m},))")
+        if len(self.wall_active) != len(self.walls):
+            raise RunError(f"{path}: not a readable snapshot frame (wall_active and walls differ in length)")
 
 
-def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
+def read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
+    """Every array of an .npz file, decoded now; a missing file, or one that is truncated or
+    corrupt (zip, compression, CRC or array header), raises a RunError naming it. Any failure
+    while decoding means the file is bad: zipfile, zlib and numpy each raise their own kinds
+    (BadZipFile, zlib.error, ValueError, EOFError, NotImplementedError, TypeError, ...)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise RunError(f"{path}: {what} file is missing") from None
+    except IsADirectoryError:
+        raise RunError(f"{path}: is a directory, not a {what} file") from None
+    except MemoryError:
+        raise RunError(f"{path}: not a readable {what} file (it declares more data than fits in memory)") from None
+    except Exception as exc:  # noqa: BLE001 (see the docstring)
+        raise RunError(f"{path}: not a readable {what} file, truncated or corrupt "
+                       f"({type(exc).__name__}: {exc})") from None
+
+
+# a fixed date in every zip entry, so that one state always gives the same bytes (the run's
+# manifest records each frame's checksum, and a resumed run rewrites frames identically)
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def _savez_compressed(fh, arrays: dict[str, np.ndarray]) -> None:
+    """np.savez_compressed, but without the time of writing in the file."""
+    with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+        for name, value in arrays.items():
+            info = zipfile.ZipInfo(name + ".npy", date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with zf.open(info, "w", force_zip64=True) as entry:
+                np.lib.format.write_array(entry, np.asanyarray(value), allow_pickle=False)
+
+
+def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
     """Write the arrays of one frame file (Snapshot.npz_arrays) compressed and atomically:
-    a temporary file, fsync, rename."""
-    write_atomic(Path(path), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
+    a temporary file, fsync, rename. The same arrays always give the same bytes. Returns the
+    file's size and SHA-256 (file_digest), from the bytes written."""
+    buffer = io.BytesIO()
+    _savez_compressed(buffer, arrays)
+    data = buffer.getvalue()
+    write_atomic(Path(path), lambda fh: fh.write(data), binary=True)
+    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+
+
+def file_digest(path: str | Path) -> dict[str, Any]:
+    """The size and SHA-256 of a file, as a run's manifest records them for each frame."""
+    data = Path(path).read_bytes()
+    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}

@@ -29,6 +29,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from .. import processes
+from ..io.snapshot import RunError
 from .camera import MovieError
 from .scene import Scene
 
@@ -96,6 +97,8 @@ def _receive(conn, helper) -> int:
         helper.join(1.0)
         raise MovieError(f"the movie's second rendering process ended unexpectedly "
                          f"(exit code {helper.exitcode})") from None
+    if isinstance(message, tuple):  # a frame file it could not read: the same one line as here
+        raise RunError(message[1])
     if isinstance(message, str):
         raise MovieError(f"rendering a frame in the movie's second process failed:\n{message}")
     return message
@@ -128,6 +131,8 @@ def _render_odd_blocks(scene: Scene, times: list, kw: dict, shared, free, owners
                     slot[...] = img
                 conn.send(n % SLOTS)
                 n += 1
+    except RunError as exc:  # a damaged frame file is the user's to hear of, not a bug
+        conn.send(("run-error", str(exc)))
     except BaseException:
         conn.send(traceback.format_exc())
     finally:

@@ -14,6 +14,7 @@ from ..io.atomic import write_text_atomic
 from ..progress import ProgressBar
 from .figures import write_figures
 from .movie import write_movie, write_still
+from .render import RenderError
 
 MOVIE = "report_movie.mp4"
 STILLS = (("report_order.png", "drop order", {"colour_by": "order"}),
@@ -71,8 +72,11 @@ def write_report(run, width: int = 960, progress: bool = False) -> Path:
     out = Path(run.path)
     bar = ProgressBar(4, f"report {out.name}", enabled=progress, unit="parts")
     path = out / "analysis.json"
-    results = json.loads(path.read_text()) if path.exists() else write_analysis(run)["results"]
-    if "events" not in results:
+    try:
+        results = json.loads(path.read_text()) if path.exists() else write_analysis(run)["results"]
+    except (OSError, ValueError) as exc:
+        raise RenderError(f"{path}: cannot read it ({exc}); delete it to analyse again") from None
+    if not isinstance(results, dict) or "events" not in results:
         results = write_analysis(run)["results"]
     bar.update(1, "analysis")
     write_movie(run, out / MOVIE, width=width, events=True)
