@@ -55,6 +55,9 @@ def _parse_sets(groups: list[list[str]] | None) -> dict:
 
 
 def _error(message: str) -> int:
+    from .progress import end_line
+
+    end_line()  # a progress bar cut short by the error: the error gets a line of its own
     print(f"taichi-pile: error: {message}", file=sys.stderr)
     return 2
 

@@ -3,6 +3,19 @@
 import sys
 import time
 
+# the stream whose last line is a bar not ended yet (a bar left by an error): end_line() ends it
+_open_line = None
+
+
+def end_line() -> None:
+    """End the line of a bar that was drawn and not closed (the run stopped on an error), so
+    that the error that follows starts a line of its own."""
+    global _open_line
+    if _open_line is not None:
+        _open_line.write("\n")
+        _open_line.flush()
+        _open_line = None
+
 
 def _clock(seconds: float) -> str:
     if seconds != seconds or seconds == float("inf"):
@@ -49,12 +62,16 @@ class ProgressBar:
             extra = f"{done:.0f}/{self.total:.0f} {self.unit} {rate:5.1f} {self.unit}/s {extra}".rstrip()
         line = (f"\r{self.label} [{bar:<{self.width}}] {100 * frac:5.1f}% {extra} "
                 f"elapsed {_clock(elapsed)} ETA {_clock(eta)}")
+        global _open_line
         self.stream.write(line)
         self.stream.flush()
         self._drawn = True
+        _open_line = self.stream
 
     def close(self, extra: str = "") -> None:
         if self.enabled:
+            global _open_line
             self.update(self.total, extra, force=True)
             self.stream.write("\n")
             self.stream.flush()
+            _open_line = None

@@ -17,6 +17,7 @@ the order they are handed over: a manifest never lists a frame that is not on di
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -26,7 +27,7 @@ import numpy as np
 
 from .atomic import write_json_atomic
 from .frame_writer import FrameWorker, SyncFiles
-from .snapshot import RunError, Snapshot, file_digest, write_npz
+from .snapshot import RunError, Snapshot, write_npz
 
 RUN_FORMAT = "taichi-pile-run"
 RUN_FORMAT_VERSION = 1
@@ -78,7 +79,7 @@ class RunWriter:
 
     def _write_manifest(self) -> None:
         self._record_digests()
-        self.files.write_json(self.path / "manifest.json", self.manifest)
+        self.files.write_json(self.path / "manifest.json", sealed(self.manifest))
         self._manifest_written = time.monotonic()
 
     def drain(self) -> None:
@@ -123,10 +124,10 @@ class RunWriter:
     def finish(self, final: Snapshot, summary: dict[str, Any]) -> None:
         self.drain()  # every frame on disk before the run can look complete
         self.manifest["final_digest"] = write_npz(self.path / "final.npz", final.npz_arrays(precision="f64"))
-        write_json_atomic(self.path / "summary.json", summary)
+        write_json_atomic(self.path / "summary.json", sealed(summary))
         self.manifest["complete"] = True
         self.manifest["final"] = "final.npz"
-        write_json_atomic(self.path / "manifest.json", self.manifest)
+        write_json_atomic(self.path / "manifest.json", sealed(self.manifest))
         self.close()
 
 
@@ -143,7 +144,8 @@ class SnapshotSeries(Sequence):
     def __getitem__(self, k):
         if isinstance(k, slice):
             return [self[i] for i in range(*k.indices(len(self)))]
-        return Snapshot.from_npz(self._root / self._entries[k]["file"])
+        entry = self._entries[k]
+        return Snapshot.from_npz(self._root / entry["file"], digest=entry)
 
     def __iter__(self) -> Iterator[Snapshot]:
         for k in range(len(self)):
@@ -170,6 +172,7 @@ class Run:
             raise RunError(f"{mpath}: corrupt manifest ({exc})") from None
         if not isinstance(self.manifest, dict) or self.manifest.get("format") != RUN_FORMAT:
             raise RunError(f"{mpath}: not a taichi-pile run manifest")
+        self.manifest = unsealed(self.manifest, mpath)
         _check_manifest(self.manifest, mpath)
         if not self.manifest.get("complete") and not allow_incomplete:
             raise RunError(f"{self.path}: the run is incomplete (interrupted or still running)")
@@ -191,7 +194,8 @@ class Run:
     @property
     def final(self) -> Snapshot:
         if self.complete:
-            return Snapshot.from_npz(self.path / self.manifest.get("final", "final.npz"))
+            return Snapshot.from_npz(self.path / self.manifest.get("final", "final.npz"),
+                                     digest=self.manifest.get("final_digest"))
         if len(self.snapshots) == 0:
             raise RunError(f"{self.path}: the run has no frames yet")
         return self.snapshots[-1]
@@ -207,10 +211,32 @@ class Run:
             raise RunError(f"{spath}: corrupt ({exc})") from None
         if not isinstance(summary, dict):
             raise RunError(f"{spath}: corrupt (not a JSON table)")
-        return summary
+        return unsealed(summary, spath)
 
     def __repr__(self) -> str:
         return f"Run({str(self.path)!r}, frames={len(self.snapshots)}, complete={self.complete})"
+
+
+def _canonical_digest(data: dict) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def sealed(data: dict[str, Any]) -> dict[str, Any]:
+    """`data` with a "checksum": the SHA-256 of its canonical JSON. A JSON file damaged so that
+    it still parses (a digit changed in a time, a frame's name) is then refused, not believed."""
+    return dict(data, checksum=_canonical_digest(data))
+
+
+def unsealed(data: dict[str, Any], path: Path) -> dict[str, Any]:
+    """`data` read back without its checksum, after checking it (files written before there
+    was one have none)."""
+    if "checksum" not in data:
+        return data
+    data = dict(data)
+    checksum = data.pop("checksum")
+    if checksum != _canonical_digest(data):
+        raise RunError(f"{path}: corrupt (its content does not match its checksum)")
+    return data
 
 
 def _check_manifest(manifest: dict, mpath: Path) -> None:

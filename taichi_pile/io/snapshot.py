@@ -112,10 +112,11 @@ class Snapshot:
         write_npz(path, self.npz_arrays(precision))
 
     @classmethod
-    def from_npz(cls, path: str | Path) -> "Snapshot":
-        """A frame file back; a missing, truncated or corrupt file raises a RunError naming it."""
+    def from_npz(cls, path: str | Path, digest: dict[str, Any] | None = None) -> "Snapshot":
+        """A frame file back; a missing, truncated or corrupt file raises a RunError naming it.
+        digest: the size and SHA-256 recorded when it was written (a manifest's entry), checked."""
         path = Path(path)
-        data = read_npz(path, "snapshot frame")
+        data = read_npz(path, "snapshot frame", digest)
         try:
             contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
             # frames written before walls existed have no frozen/walls/floor: the defaults
@@ -146,14 +147,17 @@ class Snapshot:
             raise RunError(f"{path}: not a readable snapshot frame (wall_active and walls differ in length)")
 
 
-def read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
+def read_npz(path: Path, what: str, digest: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
     """Every array of an .npz file, decoded now; a missing file, or one that is truncated or
     corrupt (zip, compression, CRC or array header), raises a RunError naming it. Any failure
     while decoding means the file is bad: zipfile, zlib and numpy each raise their own kinds
-    (BadZipFile, zlib.error, ValueError, EOFError, NotImplementedError, TypeError, ...)."""
+    (BadZipFile, zlib.error, ValueError, EOFError, NotImplementedError, TypeError, ...).
+    digest: {"bytes", "sha256"} recorded when the file was written; a file that decodes but
+    differs from it (damage the zip's CRC does not cover) is refused too."""
     try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
+        raw = Path(path).read_bytes()
+        with np.load(io.BytesIO(raw), allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
     except FileNotFoundError:
         raise RunError(f"{path}: {what} file is missing") from None
     except IsADirectoryError:
@@ -163,6 +167,11 @@ def read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
     except Exception as exc:  # noqa: BLE001 (see the docstring)
         raise RunError(f"{path}: not a readable {what} file, truncated or corrupt "
                        f"({type(exc).__name__}: {exc})") from None
+    if isinstance(digest, dict) and "sha256" in digest:
+        if len(raw) != digest.get("bytes") or hashlib.sha256(raw).hexdigest() != digest["sha256"]:
+            raise RunError(f"{path}: damaged {what} file ({len(raw)} bytes; its size or checksum "
+                           f"differs from the one recorded when it was written)")
+    return arrays
 
 
 # a fixed date in every zip entry, so that one state always gives the same bytes (the run's
