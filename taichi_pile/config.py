@@ -681,6 +681,7 @@ class Config:
             wall.validate(f"walls[{k}]", self.material, self.rotation)
         self.domain.validate(self.deposition.diameters.largest, self.numerics.skin)
         self.container.validate(self.material, self.rotation, self.deposition, self.domain)
+        self._check_walls_in_period()
         self._check_release_clear()
         self._check_periods()
         self._check_memory()
@@ -695,6 +696,30 @@ class Config:
                            ("deposition.max_wait", dep.max_wait)):
             if value < self.dt:
                 _fail(key, f"must be at least one time step (dt = {self.dt:g} s), got {value!r}")
+
+    def _check_walls_in_period(self) -> None:
+        """With a periodic x of length L, every wall stays within [r, L - r] (r the largest
+        disc radius) wherever its motion takes it: walls have no periodic image, so a disc
+        across x = 0 or x = L from a wall nearer the edge than r would pass through it."""
+        length = self.domain.periodic_x
+        if not length:
+            return
+        r = self.deposition.diameters.largest / 2
+        n_own = len(self.walls)
+        for w, wall in enumerate(self.all_walls):
+            key = f"walls[{w}]" if w < n_own else "container"
+            if wall.omega:  # it turns about its centre: it sweeps the circle of its farther end
+                reach = max(math.dist(wall.a, wall.centre), math.dist(wall.b, wall.centre))
+                lo, hi = wall.centre[0] - reach, wall.centre[0] + reach
+            else:
+                lo, hi = min(wall.a[0], wall.b[0]), max(wall.a[0], wall.b[0])
+            drift = wall.velocity[0] * wall.remove_at if wall.velocity[0] else 0.0  # inf: for ever
+            lo, hi = lo + min(drift, 0.0), hi + max(drift, 0.0)
+            if lo < r or hi > length - r:
+                what = f"walls[{w}]" if w < n_own else f"the {self.container.kind}'s wall {w - n_own}"
+                _fail(key, f"{what} reaches x from {lo:g} to {hi:g} m; with domain.periodic_x = "
+                      f"{length:g} every wall must stay within [{r:g}, {length - r:g}] m (the largest "
+                      f"disc radius inside [0, L): walls have no periodic image)")
 
     def _check_release_clear(self) -> None:
         """A disc of the largest radius released at the drop point (with the jitter) touches no

@@ -40,7 +40,7 @@ def _segment_ends(walls):
 def test_toml_round_trip_with_walls_and_each_container(tmp_path, name):
     walls = [FLOOR_WALL | {"velocity": [0.1, 0.0], "material": {"mu_s": 0.2, "mu_d": 0.1}},
              {"a": [2.0, 0.0], "b": [2.0, 1.0], "centre": [2.0, 0.0], "omega": -0.3, "remove_at": 1.5}]
-    c = _cfg(walls=walls, container=CONTAINERS[name], domain={"periodic_x": 6.0})
+    c = _cfg(walls=walls, container=CONTAINERS[name], domain={"floor": name != "drum"})
     path = tmp_path / "c.toml"
     c.to_toml(path)
     back = tp.Config.from_toml(path)
@@ -85,9 +85,10 @@ radius = 1.5
 def test_set_reaches_walls_container_and_domain():
     c = _cfg(walls=[FLOOR_WALL, {"a": [0.5, 0.0], "b": [0.5, 1.0]}])
     d = c.with_values({"walls[1].omega": 2.0, "walls[0].material.mu_s": 0.3, "walls[0].material.mu_d": 0.3,
-                       "container.kind": "box", "container.width": 2.5, "domain.periodic_x": 5.0})
+                       "container.kind": "box", "container.width": 2.5})
     assert d.walls[1].omega == 2.0 and d.walls[0].material.mu_s == 0.3 and d.walls[0].omega == 0.0
-    assert d.container.kind == "box" and d.container.width == 2.5 and d.domain.periodic_x == 5.0
+    assert d.container.kind == "box" and d.container.width == 2.5
+    assert _cfg().with_values({"domain.periodic_x": 5.0}).domain.periodic_x == 5.0
     assert d.walls[1].a == (0.5, 0.0)  # the rest of the wall kept
     with pytest.raises(tp.ConfigError, match=r"^walls\[2\]: no such item: walls has 2"):
         c.with_values({"walls[2].omega": 1.0})
@@ -299,3 +300,37 @@ def test_all_walls_lists_the_own_walls_first_then_the_container_of_its_material(
     assert walls[0] == c.walls[0] and len(walls) == 4
     assert all(isinstance(w, Wall) and w.material.mu_s == 0.7 for w in walls[1:])
     assert walls[1].material.resolve(c.material).mu_d == 0.4
+
+
+# ---- walls in a periodic x (they have no periodic image) ---------------------------------------
+
+
+@pytest.mark.parametrize("changes, key, words", [
+    # the drum: half of it at x < 0 let the discs fall through
+    (dict(domain={"periodic_x": 1.0, "floor": False}, container={"kind": "drum", "radius": 0.3}),
+     "container", "the drum's wall"),
+    (dict(domain={"periodic_x": 2.0}, walls=[{"a": [1.0, 0.0], "b": [2.5, 0.5]}]), r"walls\[0\]", "crosses"),
+    (dict(domain={"periodic_x": 2.0}, walls=[{"a": [-0.5, 0.0], "b": [-0.2, 0.5]}]), r"walls\[0\]", "outside"),
+    (dict(domain={"periodic_x": 2.0}, walls=[{"a": [1.99, 0.0], "b": [1.99, 0.5]}]), r"walls\[0\]", "edge"),
+    (dict(domain={"periodic_x": 2.0}, walls=[{"a": [1.5, 0.0], "b": [1.5, 0.5], "velocity": [0.1, 0.0]}]),
+     r"walls\[0\]", "moves for ever"),
+    (dict(domain={"periodic_x": 2.0}, walls=[{"a": [1.5, 0.0], "b": [1.7, 0.5], "centre": [1.7, 0.0],
+                                             "omega": 1.0}]), r"walls\[0\]", "turns past x = L"),
+])
+def test_walls_that_cross_or_leave_the_periodic_x_are_refused(changes, key, words):
+    changes.setdefault("deposition", {"drop_point": [1.0, 0.6]})
+    if changes["domain"]["periodic_x"] == 1.0:
+        changes["deposition"] = {"drop_point": [0.0, 0.6]}
+    with pytest.raises(tp.ConfigError, match=rf"^{key}: .*periodic_x") as info:
+        _cfg(**changes)
+    assert "\n" not in str(info.value), words
+
+
+def test_walls_and_containers_inside_the_periodic_x_are_accepted():
+    c = _cfg(domain={"periodic_x": 2.0}, deposition={"drop_point": [1.0, 0.6]},
+             container={"kind": "box", "width": 0.8, "height": 0.6},
+             walls=[{"a": [0.3, 0.0], "b": [0.6, 0.4], "velocity": [0.1, 0.0], "remove_at": 2.0}])
+    assert len(c.all_walls) == 3
+    drum = _cfg(domain={"periodic_x": 1.0, "floor": False}, deposition={"drop_point": [0.5, 0.6]},
+                container={"kind": "drum", "radius": 0.3, "omega": 1.0})
+    assert drum.container.kind == "drum"
