@@ -16,8 +16,7 @@ def layered(tmp_path_factory):
     base = tp.deposit(coarse, out=root / "coarse", progress=False)
     assert base.summary["stopped_early"] is None and base.final.n_discs == 30
     fine = config(deposition={"n_discs": 6, "drop_point": [0.0, 0.5], "interval": 0.05,
-                              "diameters": {"distribution": "mono", "value": 0.016}},
-                  material={"mu_s": 0.3, "mu_d": 0.2})
+                              "diameters": {"distribution": "mono", "value": 0.016}})
     top = tp.deposit(fine, out=root / "fine", progress=False, start_from=base.path)
     return base, top
 
@@ -46,3 +45,17 @@ def test_the_new_discs_land_on_the_old_pile(layered):
     c = f.contacts
     partners = set(c.i[c.j == first_new].tolist()) | set(c.j[c.i == first_new].tolist())
     assert any(0 <= p < n for p in partners), partners
+
+
+def test_a_start_from_in_another_material_is_refused_naming_the_keys(layered, tmp_path, capsys):
+    """The world has one disc material: the old pile would silently take the new one."""
+    from taichi_pile.cli import main
+
+    base, _ = layered
+    out = tmp_path / "slippery"
+    assert main(["run", "--out", str(out), "--quiet", "--start-from", str(base.path), "--set",
+                 "deposition.n_discs=1", "material.mu_s=0.02", "material.mu_d=0.01", "output.movie=false"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("taichi-pile: error: start_from:") and str(base.path) in err
+    assert "material.mu_s = 0.5 there, 0.02 here" in err and "material.mu_d = 0.4 there, 0.01 here" in err
+    assert "k_n" not in err and not out.exists()  # refused before anything was written

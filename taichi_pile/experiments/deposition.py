@@ -23,6 +23,7 @@ frames: reading back, handing over, and waiting when the helper is behind.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import platform
@@ -48,6 +49,43 @@ _FALL_TIME_GUESS = 1.0
 _BLOCKED_RETRY = 20
 # The latest checkpoint of a run, in its directory.
 CHECKPOINT = "checkpoint.npz"
+# A run whose contacts overlap by more than this fraction of the smaller radius has tunnelled or
+# exploded and stops (the paper run peaks at 0.48; the normal force of a linear spring at 0.9
+# of a radius is far beyond what a pile's weight gives): see docs/validation.md.
+MAX_OVERLAP_RATIO = 0.9
+# A disc faster than RUNAWAY_FACTOR times the largest speed the configuration can give it, plus
+# RUNAWAY_MARGIN, has been thrown out by an explosion: the bound is the fall from the drop point
+# to where the disc is (energy) plus the fastest point of any wall (its speed and its turning).
+RUNAWAY_FACTOR = 3.0
+RUNAWAY_MARGIN = 1.0  # m/s
+
+
+class RunawayError(RunError):
+    """The run blew up: a contact overlaps beyond MAX_OVERLAP_RATIO, or a disc moves faster
+    than any configured motion can make it. The message names the disc, the step and the cause;
+    the run directory stays incomplete."""
+
+
+def wall_speed(cfg: Config) -> float:
+    """The largest speed (m/s) a point of any wall of cfg reaches: its velocity plus its turning
+    about its centre at the farther end."""
+    return max((math.hypot(*w.velocity) + abs(w.omega) * max(math.dist(w.a, w.centre), math.dist(w.b, w.centre))
+                for w in cfg.all_walls), default=0.0)
+
+
+def speed_bound(cfg: Config, position: np.ndarray, time: float) -> np.ndarray:
+    """The largest speed a disc at `position` (N, 2) can have come by: the energy of its fall
+    from the drop point there (with a periodic x the x-part of gravity instead gives g_x t:
+    the wrap takes no energy), and the walls' motion."""
+    g = np.asarray(cfg.gravity, float)
+    drop = np.asarray(cfg.deposition.drop_point, float)
+    if cfg.domain.periodic_x:
+        fall = g[1] * (position[:, 1] - drop[1])  # the work of gravity per unit mass
+        extra = abs(g[0]) * time
+    else:
+        fall = (position - drop) @ g
+        extra = 0.0
+    return np.sqrt(2 * np.maximum(fall, 0.0)) + extra + wall_speed(cfg)
 
 
 def release_plan(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
@@ -90,8 +128,9 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     None, else it must be the run's configuration; `simulation` is not used).
     start_from: a complete run directory whose final pile (float64, with its contact
     records) is the start of this run: cfg's discs are dropped onto it, their ids and drop
-    order following the pile's (a layered deposit: fine onto coarse, one material onto
-    another); the frames and the analysis of the new run show both layers.
+    order following the pile's (a layered deposit: fine onto coarse); cfg's material must be
+    the old run's (the world has one disc material); the frames and the analysis of the new
+    run show both layers.
     """
     out = Path(out)
     if resume:
@@ -121,7 +160,9 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from) -> Run:
     if start_from is not None:
         if simulation is not None:
             raise RunError("simulation: cannot be given with start_from (the world holds the old pile)")
-        pile = Run(start_from).final  # a missing or incomplete run raises, naming it
+        old = Run(start_from)  # a missing or incomplete run raises, naming it
+        _check_same_material(cfg, old)
+        pile = old.final
         if len(cfg.glued_discs[1]):  # they would come first and shift the pile's ids and records
             raise RunError("start_from: cannot be combined with a rough bed (container.rough = true); "
                            "the pile of the first run keeps its own glued discs")
@@ -141,6 +182,18 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from) -> Run:
     with RunWriter(out, manifest=manifest, background=background_frames()) as writer:
         _Deposition(cfg, sim, writer, progress).run()
     return Run(out)
+
+
+def _check_same_material(cfg: Config, old: Run) -> None:
+    """The engine has one disc material for the world: a start-from run in another material
+    would silently give it to every disc of the old pile (a rough pile made slippery). Until
+    each disc keeps its own, such a run is refused, naming the keys that differ."""
+    mine, theirs = cfg.material, old.config.material
+    differ = [f"material.{f.name} = {getattr(theirs, f.name)!r} there, {getattr(mine, f.name)!r} here"
+              for f in dataclasses.fields(mine) if getattr(mine, f.name) != getattr(theirs, f.name)]
+    if differ:
+        raise RunError(f"start_from: the pile of {old.path} is of another material ({'; '.join(differ)}); "
+                       f"its discs would take this run's material: use the old run's material")
 
 
 def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
@@ -261,7 +314,9 @@ class _Deposition:
             all_out = not self._releasing()
             if self.snapshots.fires(step):
                 with self._timed("frames_s"):
-                    self.writer.add_frame(sim.snapshot())
+                    snap = sim.snapshot()
+                    self._check_runaway(snap)
+                    self.writer.add_frame(snap)
             if all_out:
                 self.end_step = step + self.final_cap if self.end_step is None else self.end_step
                 if self.checks.fires(step) and step > self.last_release and self._is_settled():
@@ -278,10 +333,12 @@ class _Deposition:
                 self.profile["first_advance_s"] = seconds
             self.profile["stepping_s"] += seconds
             self.disc_steps += n_before * (target - step)
+            self._check_overlap()
             self._progress(time.perf_counter() - wall0)
         wall = self.wall_before + time.perf_counter() - wall0
         self.bar.close(self._status())
         final = sim.snapshot()
+        self._check_runaway(final)  # and the summary's max overlap is under the limit: checked
         if self.writer.last_frame_time != final.time:  # the last frame is the final state
             self.writer.add_frame(final)
         self.writer.finish(final, self._summary(final, wall))
@@ -293,6 +350,51 @@ class _Deposition:
             yield
         finally:
             self.profile[key] += time.perf_counter() - t0
+
+    # ---- blow-ups -------------------------------------------------------------------------
+    def _check_overlap(self) -> None:
+        """Stop the run once any contact has overlapped beyond MAX_OVERLAP_RATIO (the running
+        maximum, the summary's max_overlap_ratio), naming the contact that overlaps most now."""
+        ratio = self.sim.max_overlap_ratio
+        if not ratio > MAX_OVERLAP_RATIO:
+            return
+        snap = self.sim.snapshot()
+        c, where = snap.contacts, ""
+        now = np.zeros(0)
+        if len(c):
+            other = np.where(c.j >= 0, snap.radius[np.maximum(c.j, 0)], np.inf)
+            now = c.overlap / np.minimum(snap.radius[c.i], other)
+            k = int(np.argmax(now))
+            j = int(c.j[k])
+            partner = f"disc {j}" if j >= 0 else ("the floor" if j == -1 else f"wall {-2 - j}")
+            where = f"; disc {int(c.i[k])} and {partner} overlap by {100 * now[k]:.0f} % now"
+        if not (len(now) and now.max() > MAX_OVERLAP_RATIO) and snap.n_discs:
+            # the overlap was between two events and is gone: the disc it threw is the fastest
+            i = int(np.argmax(np.nan_to_num(np.hypot(*snap.velocity.T), nan=np.inf)))
+            where += (f"; the fastest disc now is disc {i}, at {np.hypot(*snap.velocity[i]):.3g} m/s "
+                      f"at {tuple(np.round(snap.position[i], 3))}")
+        raise RunawayError(
+            f"{self.writer.path}: the run stops at step {snap.step} (t = {snap.time:.4f} s), incomplete: "
+            f"a contact has overlapped by "
+            f"{100 * ratio:.0f} % of the smaller radius, over the {100 * MAX_OVERLAP_RATIO:.0f} % "
+            f"allowed (the paper run peaks at 48 %){where}: discs tunnelled through each other or "
+            f"the world exploded; lower dt or raise material.k_n")
+
+    def _check_runaway(self, snap) -> None:
+        """Stop the run when a disc moves faster than anything configured can make it move."""
+        if snap.n_discs == 0:
+            return
+        speed = np.hypot(*snap.velocity.T)
+        bound = RUNAWAY_FACTOR * speed_bound(self.cfg, snap.position, snap.time) + RUNAWAY_MARGIN
+        over = np.where(~snap.frozen & ~(speed <= bound))[0]  # NaN counts as over
+        if len(over):
+            i = int(over[np.argmax(np.nan_to_num(speed[over] / bound[over], nan=np.inf))])
+            raise RunawayError(
+                f"{self.writer.path}: the run stops at step {snap.step} (t = {snap.time:.4f} s), "
+                f"incomplete: disc {i} moves at "
+                f"{speed[i]:.3g} m/s at {tuple(np.round(snap.position[i], 3))}, faster than a fall from "
+                f"the drop point and the walls' motion can make it ({bound[i]:.3g} m/s allowed): the "
+                f"world exploded; lower dt, or the walls' speed (container.omega, walls[k])")
 
     # ---- checkpoints -----------------------------------------------------------------------
     def checkpoint(self, wall: float) -> None:
