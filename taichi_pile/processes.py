@@ -11,6 +11,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 import sys
+import threading
+import time
 from contextlib import contextmanager
 
 # Taichi prints its banner on import; a helper that imports it must not print it again.
@@ -36,10 +38,12 @@ def context():
     return multiprocessing.get_context("spawn")
 
 
-def start(target, args: tuple, name: str):
+def start(target, args: tuple, name: str, end_with_parent: bool = False):
     """Start `target(*args)` in a new daemon process (it ends with this one at the latest).
     target must be a function of a taichi_pile module; the helper does not import the
     caller's main script (see _main_hidden)."""
+    if end_with_parent:  # for a helper that may wait on something other than its pipe
+        target, args = _guarded, (target, os.getpid(), *args)
     process = context().Process(target=target, args=args, name=name, daemon=True)
     saved = {k: os.environ.get(k) for k in _QUIET_TAICHI}
     os.environ.update(_QUIET_TAICHI)  # the child copies the environment when it starts
@@ -53,6 +57,25 @@ def start(target, args: tuple, name: str):
             else:
                 os.environ[k] = v
     return process
+
+
+# how often a helper looks whether its parent is still there (s)
+PARENT_POLL = 0.5
+
+
+def _guarded(target, parent: int, *args) -> None:
+    """A helper's body: `target(*args)`, ended at once when the parent process is gone. A
+    daemon helper is ended by its parent on the way out, but a parent killed by SIGKILL runs
+    no code: the helper (a movie's second renderer waiting for a free slot, some 200 MB)
+    would wait for ever. A thread here polls the parent's PID (the helper's parent changes
+    when it dies) and exits the process."""
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent watch", daemon=True).start()
+    target(*args)
 
 
 @contextmanager

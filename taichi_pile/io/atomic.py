@@ -3,6 +3,7 @@ into place, so an interrupted writer never leaves a half-written file under the 
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import tempfile
@@ -21,14 +22,45 @@ def publish(tmp: str | Path, path: str | Path) -> None:
 
 def temporary_next_to(path: Path, error: type[Exception], argument: str = "path") -> Path:
     """Create (and so prove writable) a hidden temporary file next to `path`, for a writer
-    that renames it onto `path` with publish() once the file is complete."""
+    that renames it onto `path` with publish() once the file is complete. Its name holds this
+    process's PID (.NAME.PID.xxxx.partEXT), so that the partial files of a writer that was
+    killed are removed at the next start (remove_stale_partials) and a live one's are kept."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".part{path.suffix}")
+        remove_stale_partials(path)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.{os.getpid()}.",
+                                   suffix=f".part{path.suffix}")
         os.close(fd)
     except OSError as exc:
         raise error(f"{argument}: cannot write {path} ({exc.strerror or exc})") from None
     return Path(tmp)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
+
+
+def remove_stale_partials(path: Path) -> list[Path]:
+    """Remove the partial files of `path` (temporary_next_to's) left by writers that are no
+    longer running (killed: no handler ran); returns them. Only names with a PID are
+    looked at (another file's partials, e.g. NAME.v2's, have none in that place)."""
+    removed = []
+    for tmp in path.parent.glob(f".{glob.escape(path.stem)}.*.part{glob.escape(path.suffix)}"):
+        middle = tmp.name[len(path.stem) + 2:].split(".")
+        if len(middle) != 4 or not middle[0].isdigit() or _alive(int(middle[0])):
+            continue
+        try:
+            tmp.unlink()
+            removed.append(tmp)
+        except OSError:
+            pass
+    return removed
 
 
 def write_atomic(path: Path, write, binary: bool) -> None:

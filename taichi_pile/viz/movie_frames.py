@@ -68,7 +68,7 @@ def movie_frames(scene: Scene, times: Sequence[float], kw: dict, n_processes: in
     owners = ctx.Array("b", (len(times) + BLOCK - 1) // BLOCK)  # _OPEN until claimed, under its lock
     conn, child = ctx.Pipe(duplex=False)
     helper = processes.start(_render_odd_blocks, (scene, times, kw, shared, free, owners, child),
-                             "taichi-pile movie renderer")
+                             "taichi-pile movie renderer", end_with_parent=True)  # it waits on `free`
     child.close()
     slots = np.frombuffer(shared, np.uint8).reshape((SLOTS,) + shape)
     try:
