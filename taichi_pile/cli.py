@@ -116,8 +116,22 @@ def _start(tp, cfg, out: Path, args) -> int:
     d = cfg.deposition
     print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
           f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
-    run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from)
+    with _deposition():
+        run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from)
     return _report(tp, run, cfg, args)
+
+
+# whether a deposition is running in this process (what Ctrl-C interrupts)
+_depositing = False
+
+
+@contextlib.contextmanager
+def _deposition():
+    """Marks the deposition as running; an exception (Ctrl-C) leaves the mark for main()."""
+    global _depositing
+    _depositing = True
+    yield
+    _depositing = False
 
 
 def cmd_resume(args) -> int:
@@ -127,7 +141,8 @@ def cmd_resume(args) -> int:
     if args.config or args.set or args.out or args.overwrite:
         return _error("--resume RUN_DIR: takes no CONFIG, --set, --out or --overwrite (the run keeps its own)")
     print(f"taichi-pile: resuming {args.resume} from its checkpoint", file=sys.stderr)
-    run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True)
+    with _deposition():
+        run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True)
     return _report(tp, run, run.config, args)
 
 
@@ -350,6 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run a command; the project's own errors (bad input, a run that cannot go on) end in one
     line and exit status 2, anything else is a bug and shows its traceback."""
+    from .analysis.report import AnalysisError
     from .config import ConfigError, StabilityWarning
     from .engine.errors import SimulationError
     from .experiments.sweep import SweepError
@@ -357,6 +373,8 @@ def main(argv: list[str] | None = None) -> int:
     from .viz.figures import PlotError
     from .viz.render import RenderError  # MovieError is a RenderError
 
+    global _depositing
+    _depositing = False
     args = build_parser().parse_args(argv)
     plain_format = warnings.formatwarning
     try:
@@ -365,11 +383,18 @@ def main(argv: list[str] | None = None) -> int:
             # a warning starts a line of its own, also in the middle of a progress bar
             warnings.formatwarning = lambda msg, cat, *a, **k: f"\ntaichi-pile: warning: {msg}\n"
             return args.func(args)
-    except (ConfigError, RunError, SimulationError, SweepError, RenderError, PlotError) as exc:
+    except (ConfigError, RunError, SimulationError, SweepError, RenderError, PlotError, AnalysisError) as exc:
         return _error(str(exc))
     except KeyboardInterrupt:
-        print("\ntaichi-pile: interrupted; the run directory is marked incomplete (a run goes on with "
-              "taichi-pile run --resume RUN_DIR)", file=sys.stderr)
+        from .progress import end_line
+
+        end_line()
+        if _depositing:  # the deposition itself was stopped (after its checkpoint)
+            print("taichi-pile: interrupted; the run directory is marked incomplete (a run goes on with "
+                  "taichi-pile run --resume RUN_DIR)", file=sys.stderr)
+        else:  # a movie, a still, an analysis: the run directory is as it was
+            print("taichi-pile: interrupted; nothing partial was left (files are written whole or "
+                  "not at all), the run directory is as it was", file=sys.stderr)
         return 130
     finally:
         warnings.formatwarning = plain_format

@@ -30,7 +30,7 @@ from .packing import (Packing, hexagonal_order, packing, packing_fraction, psi6,
                       void_size_distribution)
 from .pile import components, contact_components, discs_apart_from_pile, near_pairs, pile_mask
 from .repose import FlankFit, ReposeFit, angle_of_repose, fit_angle_of_repose, total_least_squares
-from .report import (FIELDS, SCHEMA, TABLE, Field, aggregate, analyze, analyze_run, format_table, result_columns,
+from .report import (FIELDS, SCHEMA, TABLE, AnalysisError, Field, aggregate, analyze, analyze_run, format_table, result_columns,
                      write_analysis)
 from .silo import (STEADY_RANGE, BeverlooFit, DischargeRate, Orifice, SiloDischarge, SteadyRate, discharge,
                    discharge_rate, fit_beverloo, steady_rate)

@@ -115,6 +115,8 @@ def packing(
         y0, y1 = 0.0, float((p[idx, 1] + r).max())
     else:
         x0, x1, y0, y1 = map(float, region)
+    if not (x1 > x0 and y1 > y0):  # a pile wholly below y = 0 (no floor): nothing to pixelise
+        return Packing(math.nan, 0.0, 0.0, 0.0, 0.0, np.zeros(0), 0, np.zeros((0, 0), dtype=np.int8))
     pix = float(pixel) if pixel else float(r.min()) / 10.0
     pix = max(pix, math.sqrt((x1 - x0) * (y1 - y0) / max_pixels))
     nx, ny = max(int(math.ceil((x1 - x0) / pix)), 1), max(int(math.ceil((y1 - y0) / pix)), 1)

@@ -26,10 +26,34 @@ from .packing import hexagonal_order, packing, void_histogram
 from .repose import fit_angle_of_repose
 
 
+class AnalysisError(ValueError):
+    """A state the analyses cannot measure (discs at NaN, a pile below the floor); the message
+    says why."""
+
+
+def check_measurable(snap: Snapshot, pile: np.ndarray) -> None:
+    """Refuse, with the reason, a state whose pile cannot be measured: an exploded or tunnelled
+    run (the geometry would fail with a bare 'math domain error')."""
+    bad = ~np.all(np.isfinite(snap.position), axis=1) | ~np.all(np.isfinite(snap.velocity), axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise AnalysisError(f"the state at t = {snap.time:g} s cannot be measured: disc {i} is at "
+                            f"{tuple(snap.position[i].tolist())} with velocity {tuple(snap.velocity[i].tolist())} "
+                            f"({int(bad.sum())} discs not finite): the run exploded")
+    if pile.any() and snap.floor and float((snap.position[pile, 1] + snap.radius[pile]).max()) <= 0.0:
+        raise AnalysisError(f"the state at t = {snap.time:g} s cannot be measured: its pile of "
+                            f"{int(pile.sum())} discs lies below the floor y = 0 (they fell through it: "
+                            f"the run exploded or its discs tunnelled)")
+
+
 def analyze(snap: Snapshot) -> dict[str, Any]:
-    """Every measure of one snapshot, as a JSON-serialisable dict (NaN written as null)."""
+    """Every measure of one snapshot, as a JSON-serialisable dict (NaN written as null); a
+    state that cannot be measured raises an AnalysisError saying why."""
+    if snap.n_discs and not np.all(np.isfinite(snap.position)):
+        check_measurable(snap, np.zeros(snap.n_discs, dtype=bool))
     ctx = PileContext.of(snap)
     pile = ctx.pile
+    check_measurable(snap, pile)
     fit = fit_angle_of_repose(snap, ctx=ctx)
     pk = packing(snap, ctx=ctx)
     voids = pk.void_areas / ctx.mean_disc_area if len(pk.void_areas) else np.zeros(0)
@@ -71,7 +95,11 @@ def analyze_run(run, events: bool = True, event_params: EventParams | None = Non
     """All numbers of a run: the final state (`analyze`) and the events of its snapshot series
     (every `stride`-th frame; a progress bar on stderr with progress=True). JSON-serialisable."""
     final = run.final
-    out: dict[str, Any] = {"run": str(getattr(run, "path", "")), "final": analyze(final)}
+    try:
+        measured = analyze(final)
+    except AnalysisError as exc:  # name the run
+        raise AnalysisError(f"{getattr(run, 'path', 'run')}: {exc}") from None
+    out: dict[str, Any] = {"run": str(getattr(run, "path", "")), "final": measured}
     try:
         cfg = run.config
         out["config"] = {"mu_s": cfg.material.mu_s, "mu_d": cfg.material.mu_d,

@@ -372,7 +372,7 @@ class _Deposition:
             # the overlap was between two events and is gone: the disc it threw is the fastest
             i = int(np.argmax(np.nan_to_num(np.hypot(*snap.velocity.T), nan=np.inf)))
             where += (f"; the fastest disc now is disc {i}, at {np.hypot(*snap.velocity[i]):.3g} m/s "
-                      f"at {tuple(np.round(snap.position[i], 3))}")
+                      f"at {tuple(np.round(snap.position[i], 3).tolist())}")
         raise RunawayError(
             f"{self.writer.path}: the run stops at step {snap.step} (t = {snap.time:.4f} s), incomplete: "
             f"a contact has overlapped by "
@@ -392,7 +392,7 @@ class _Deposition:
             raise RunawayError(
                 f"{self.writer.path}: the run stops at step {snap.step} (t = {snap.time:.4f} s), "
                 f"incomplete: disc {i} moves at "
-                f"{speed[i]:.3g} m/s at {tuple(np.round(snap.position[i], 3))}, faster than a fall from "
+                f"{speed[i]:.3g} m/s at {tuple(np.round(snap.position[i], 3).tolist())}, faster than a fall from "
                 f"the drop point and the walls' motion can make it ({bound[i]:.3g} m/s allowed): the "
                 f"world exploded; lower dt, or the walls' speed (container.omega, walls[k])")
 

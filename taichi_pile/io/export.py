@@ -60,14 +60,14 @@ def export(run: Run | str | Path, path: str | Path, format: str, frames: str | N
     for "lammps-data"), or "T0:T1". A missing or incomplete run raises RunError; a bad format or
     frame selection raises ValueError naming it."""
     if format not in FORMATS:
-        raise ValueError(f"format: must be one of {', '.join(FORMATS)}; got {format!r}")
+        raise RunError(f"format: must be one of {', '.join(FORMATS)}; got {format!r}")
     run = run if isinstance(run, Run) else load_run(run)
     frames = frames or ("final" if format == "lammps-data" else "all")
     snaps = select_frames(run, frames)
     path = Path(path)
     if format == "lammps-data":
         if len(snaps) != 1:
-            raise ValueError(f"frames: lammps-data holds one state; {frames!r} selects {len(snaps)} frames "
+            raise RunError(f"frames: lammps-data holds one state; {frames!r} selects {len(snaps)} frames "
                              f"(use 'final' or a range holding one frame)")
         write_lammps_data(snaps[0], path, title=f"taichi-pile run {run.path.name}")
         return path
@@ -96,12 +96,12 @@ def select_frames(run: Run, frames: str) -> list[Snapshot]:
         t0 = float(lo) if lo.strip() else -math.inf
         t1 = float(hi) if hi.strip() else math.inf
     except ValueError:
-        raise ValueError(f"frames: must be 'all', 'final' or 'T0:T1' (seconds), got {frames!r}") from None
+        raise RunError(f"frames: must be 'all', 'final' or 'T0:T1' (seconds), got {frames!r}") from None
     times = run.snapshots.times
     chosen = np.flatnonzero((times >= t0) & (times <= t1))
-    if len(chosen) == 0:
-        raise ValueError(f"frames: no frame of {run.path} lies in {frames!r} "
-                         f"(its frames span {times.min():g} to {times.max():g} s)")
+    if len(chosen) == 0:  # a RunError, a ValueError: the CLI says it in one line
+        span = f"its frames span {times.min():g} to {times.max():g} s" if len(times) else "it has no frames"
+        raise RunError(f"frames: no frame of {run.path} lies in {frames!r} ({span})")
     return [run.snapshots[int(k)] for k in chosen]
 
 

@@ -27,6 +27,10 @@ def read_toml(path: str | Path, what: str, error: type[Exception]) -> dict[str, 
         raise error(f"{path}: is a directory, not a {what}") from None
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:  # tomllib decodes the bytes itself
+        raise error(f"{path}: not UTF-8 text, as a TOML file must be (byte {exc.start}: {exc.reason})") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
 
 
 def _without_none(data: dict[str, Any]) -> dict[str, Any]:

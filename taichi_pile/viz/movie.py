@@ -191,6 +191,9 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
         scene = Scene.of(run, _check_width(width), height, camera=camera,
                          events=events or colour_by == "event", force_scale=force_scale,
                          show_rotation=show_rotation, reference_frame=reference_frame, drum=drum)
+        if time is not None:
+            check_number("time", time, -math.inf)
+            _check_time_in(time, np.concatenate([r.snapshots.times for r in run]), "the runs")
         t = scene.schedule()[-1] if time is None else float(time)
         return write_png(scene.frame(t, colour_by=colour_by, force_network=force_network,
                                      force_colour=force_colour, events=events), path)
@@ -212,6 +215,7 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
         if len(frames) == 0:
             raise MovieError(f"run: {run_obj.path} has no frames; draw the final state with time=None")
         times = frames.times if hasattr(frames, "times") else np.array([s.time for s in frames])
+        _check_time_in(time, times, run_obj.path if run_obj is not None else "the snapshots")
         k = int(np.argmin(np.abs(times - float(time))))
         snap = frames[k]
         previous = frames[k - 1] if k > 0 else snap
@@ -229,6 +233,18 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
                  force_colour=force_colour, events=events)
     write_png(img, path)
     return path
+
+
+def _check_time_in(time: float, times: np.ndarray, what) -> None:
+    """A still's time lies within the stored frames (half a frame's spacing beyond either end
+    still draws the nearest one): a time past the end would draw the last frame without a word."""
+    if len(times) == 0:
+        return
+    lo, hi = float(np.min(times)), float(np.max(times))
+    slack = 0.5 * float(np.max(np.diff(np.sort(times)))) if len(times) > 1 else 0.0
+    if not lo - slack <= float(time) <= hi + slack:
+        raise MovieError(f"time: {time:g} s is outside the frames of {what}, which run from {lo:g} s to "
+                         f"its last time {hi:g} s")
 
 
 def write_png(img: np.ndarray, path) -> Path:
