@@ -88,6 +88,7 @@ def _command(name: str, run_dir: Path, work: Path):
         "still": ["still", d, "--out", str(work / "s.png"), "--width", "64"],
         "still-time": ["still", d, "--out", str(work / "s.png"), "--width", "64", "--time", "0.1"],
         "analyze": ["analyze", d],
+        "report": ["report", d, "--width", "64"],
         "export": ["export", d, "--format", "xyz", "--out", str(work / "e.xyz")],
         "start-from": ["run", "--out", str(work / "next"), "--quiet", "--start-from", d,
                        "--set", "deposition.n_discs=1", "output.movie=false"],
@@ -104,6 +105,7 @@ MUST_READ = {
     "still": lambda f: f in ("manifest.json", "final.npz"),
     "still-time": lambda f: f == "manifest.json",
     "analyze": lambda f: f in ("manifest.json", "final.npz"),
+    "report": lambda f: f in ("manifest.json", "final.npz"),
     "start-from": lambda f: f in ("manifest.json", "final.npz"),
     "resume": lambda f: f == "checkpoint.npz",
     "Simulation.load": lambda f: f == "checkpoint.npz",
@@ -184,6 +186,7 @@ def _run_damaged(capsys, pristine: Path, rel: str, kind: str, where: float, data
 @pytest.mark.parametrize("name, rel", [
     ("load_run", "final.npz"), ("load_run", "frames/000002.npz"), ("movie", "final.npz"),
     ("movie", "frames/000002.npz"), ("export", "frames/000001.npz"), ("start-from", "final.npz"),
+    ("report", "final.npz"), ("report", "manifest.json"),
 ])
 def test_a_truncated_frame_or_final_state_is_one_line_naming_it(runs, capsys, rel, name):
     assert _run_damaged(capsys, runs[0], rel, "truncate", 0.5, b"", name) == 2

@@ -3,8 +3,9 @@
 A run directory holds
 
     manifest.json   format, version, config, versions, arch, and one entry per frame
-                    (file, time, n_discs, n_contacts), rewritten every few seconds;
-                    "complete" is true only after the final state and summary.json exist
+                    (file, time, n_discs, n_contacts, and once written its bytes and sha256),
+                    rewritten every few seconds; "complete" is true only after the final
+                    state and summary.json exist; "checksum" seals its own content
     frames/NNNNNN.npz   one compressed frame a snapshot (display precision: float32)
     final.npz       the final state in full precision (float64)
     summary.json    wall time, steps, disc-steps per second, max overlap, discs apart
@@ -13,6 +14,10 @@ Every file is written to a temporary name in the same directory and renamed into
 interrupted run never leaves an unreadable frame and never looks complete. With
 background=True a helper process writes the frames and the manifest (io/frame_writer.py), in
 the order they are handed over: a manifest never lists a frame that is not on disk.
+
+The reader checks what it reads (a frame's size and SHA-256, the manifest's and summary's
+checksums) and raises a RunError naming a damaged file. Writers hold the directory's lock
+(io/lock.py).
 """
 
 from __future__ import annotations
