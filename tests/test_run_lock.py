@@ -130,3 +130,15 @@ def test_the_lock_is_reentrant_and_exclusive_between_processes(tmp_path):
     finally:
         lock.release(tmp_path)
     assert not lock.held(tmp_path) and not (tmp_path / lock.LOCK_FILE).exists()
+
+
+def test_overwrite_of_a_finished_run_replaces_it_under_the_lock(tmp_path, capsys):
+    out = tmp_path / "again"
+    tp.deposit(TINY, out=out, progress=False)
+    (out / "analysis.json").write_text("{}")  # a file of the old run's, removed with it
+    sets = ["deposition.n_discs=2", "deposition.drop_point=[0,0.2]", "deposition.interval=0.02",
+            "deposition.final_settle_max=0.1", "output.snapshot_every=0.05", "output.movie=false", "seed=7"]
+    assert main(["run", "--out", str(out), "--overwrite", "--quiet", "--set", *sets]) == 0
+    run = tp.load_run(out)
+    assert run.complete and run.config.seed == 7 and not (out / "analysis.json").exists()
+    assert not (out / lock.LOCK_FILE).exists()
