@@ -250,11 +250,14 @@ def cmd_sweep(args) -> int:
 
 def cmd_export(args) -> int:
     import taichi_pile as tp
+    from .io import lock
     from .io.export import EXTENSIONS
 
     run = tp.load_run(args.run_dir)
     out = Path(args.out) if args.out else run.path / "export" / f"{run.path.name}{EXTENSIONS[args.format]}"
-    path = tp.export(run, out, format=args.format, frames=args.frames, progress=True)
+    inside = out.resolve().is_relative_to(run.path.resolve())  # then it writes into the run
+    with lock.locked(run.path, "export into it") if inside else contextlib.nullcontext():
+        path = tp.export(run, out, format=args.format, frames=args.frames, progress=True)
     print(path)
     return 0
 

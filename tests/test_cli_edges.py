@@ -5,6 +5,7 @@ without the engine (fast)."""
 import os
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -118,3 +119,22 @@ def test_ctrl_c_during_the_movie_of_a_finished_run_does_not_call_it_incomplete(t
 def test_docs_give_the_checkpoint_format_version_of_the_code():
     text = (ROOT / "docs" / "export.md").read_text()
     assert re.findall(r"`taichi-pile-checkpoint`, `version` = (\d+)", text) == [str(checkpoint.VERSION)]
+
+
+def test_export_into_a_run_directory_in_use_is_refused(tmp_path, capsys):
+    from taichi_pile.io import lock
+
+    run = _run(tmp_path / "r")
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from taichi_pile.io import lock; "
+                               "lock.acquire(sys.argv[1]); print('held', flush=True); time.sleep(600)", str(run)],
+                              env=dict(os.environ, PYTHONPATH=str(ROOT), ENABLE_TAICHI_HEADER_PRINT="false"),
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["export", str(run), "--format", "xyz"]) == 2  # into RUN_DIR/export
+        assert f"in use by process {holder.pid}" in _error_line(capsys)
+        assert main(["export", str(run), "--format", "xyz", "--out", str(tmp_path / "e.xyz")]) == 0  # elsewhere
+    finally:
+        holder.kill()
+        holder.wait()
+    assert not (run / "export").exists() and not lock.held(run)
