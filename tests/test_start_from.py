@@ -59,3 +59,21 @@ def test_a_start_from_in_another_material_is_refused_naming_the_keys(layered, tm
     assert err.startswith("taichi-pile: error: start_from:") and str(base.path) in err
     assert "material.mu_s = 0.5 there, 0.02 here" in err and "material.mu_d = 0.4 there, 0.01 here" in err
     assert "k_n" not in err and not out.exists()  # refused before anything was written
+
+
+def test_a_start_from_into_a_narrower_periodic_x_is_refused(tmp_path):
+    """The issue's open pile started from in a narrower periodic domain blew apart, with only
+    a RuntimeWarning; refused before anything is built (a run directory written by hand)."""
+    from taichi_pile.io.rundir import RunWriter
+
+    n = 5
+    pos = np.column_stack([np.linspace(-0.2, 0.2, n), np.full(n, 0.01)])
+    snap = tp.Snapshot(0.0, pos, np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.full(n, 0.01),
+                       np.full(n, 1e-3), np.arange(n), np.zeros((n, 2)))
+    with RunWriter(tmp_path / "open", {"config": tp.Config().to_dict()}) as writer:
+        writer.add_frame(snap)
+        writer.finish(snap, {"n_discs": n})
+    narrow = config(domain={"periodic_x": 0.3}, deposition={"n_discs": 1, "drop_point": [0.15, 0.3]})
+    with pytest.raises(tp.RunError, match=r"^domain.periodic_x: the pile of .*open spans x from -0.21 to 0.21 m"):
+        tp.deposit(narrow, out=tmp_path / "wrapped", progress=False, start_from=tmp_path / "open")
+    assert not (tmp_path / "wrapped").exists()

@@ -163,6 +163,7 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from) -> Run:
         old = Run(start_from)  # a missing or incomplete run raises, naming it
         _check_same_material(cfg, old)
         pile = old.final
+        _check_pile_fits(cfg, old, pile)
         if len(cfg.glued_discs[1]):  # they would come first and shift the pile's ids and records
             raise RunError("start_from: cannot be combined with a rough bed (container.rough = true); "
                            "the pile of the first run keeps its own glued discs")
@@ -194,6 +195,20 @@ def _check_same_material(cfg: Config, old: Run) -> None:
     if differ:
         raise RunError(f"start_from: the pile of {old.path} is of another material ({'; '.join(differ)}); "
                        f"its discs would take this run's material: use the old run's material")
+
+
+def _check_pile_fits(cfg: Config, old: Run, pile) -> None:
+    """A pile started from in a periodic x other than its own must lie within [0, L): wrapped
+    into a narrower period its discs would overlap and blow the pile apart."""
+    length = cfg.domain.periodic_x
+    if not length or length == old.config.domain.periodic_x or pile.n_discs == 0:
+        return
+    lo = float(np.min(pile.position[:, 0] - pile.radius))
+    hi = float(np.max(pile.position[:, 0] + pile.radius))
+    if lo < 0.0 or hi > length:
+        raise RunError(f"domain.periodic_x: the pile of {old.path} spans x from {lo:g} to {hi:g} m, "
+                       f"which does not fit [0, {length:g}) m; its discs would be wrapped onto each "
+                       f"other: use a periodic_x that holds it (or the old run's own)")
 
 
 def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
