@@ -7,6 +7,7 @@ cannot be written) ends in one line on stderr naming the key or file, and exit s
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import shutil
 import sys
@@ -54,6 +55,9 @@ def _parse_sets(groups: list[list[str]] | None) -> dict:
 
 
 def _error(message: str) -> int:
+    from .progress import end_line
+
+    end_line()  # a progress bar cut short by the error: the error gets a line of its own
     print(f"taichi-pile: error: {message}", file=sys.stderr)
     return 2
 
@@ -72,6 +76,7 @@ def _free_run_dir(name: str) -> Path:
 
 def cmd_run(args) -> int:
     import taichi_pile as tp
+    from .io import lock
 
     if args.resume:
         return cmd_resume(args)
@@ -81,17 +86,52 @@ def cmd_run(args) -> int:
         cfg = cfg.with_values(overrides)
     name = Path(args.config).stem if args.config else PAPER_RUN
     out = Path(args.out) if args.out else _free_run_dir(name)
-    if out.exists() and any(out.iterdir()):
-        if not args.overwrite:
-            return _error(f"{out}: exists and is not empty; choose another --out or pass --overwrite")
-        if not (out / "manifest.json").exists():
-            return _error(f"{out}: --overwrite only replaces a run directory (it has no manifest.json)")
-        shutil.rmtree(out)
+    if not out.is_dir():
+        return _start(tp, cfg, out, args)  # the run creates and locks it
+    # held from the checks to the end of the new run: a live run is never deleted or mixed
+    with lock.locked(out, "overwrite it" if args.overwrite else "start a run"):
+        if any(p.name != lock.LOCK_FILE for p in out.iterdir()):
+            if not args.overwrite:
+                return _error(f"{out}: exists and is not empty; choose another --out or pass --overwrite")
+            if not (out / "manifest.json").exists():
+                return _error(f"{out}: --overwrite only replaces a run directory (it has no manifest.json)")
+            _empty(out)
+        return _start(tp, cfg, out, args)
+
+
+def _empty(directory: Path) -> None:
+    """Remove everything in a run directory but its lock file (which the caller holds)."""
+    from .io import lock
+
+    for p in directory.iterdir():
+        if p.name == lock.LOCK_FILE:
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink()
+
+
+def _start(tp, cfg, out: Path, args) -> int:
     d = cfg.deposition
     print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
           f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
-    run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from)
+    with _deposition():
+        run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from)
     return _report(tp, run, cfg, args)
+
+
+# whether a deposition is running in this process (what Ctrl-C interrupts)
+_depositing = False
+
+
+@contextlib.contextmanager
+def _deposition():
+    """Marks the deposition as running; an exception (Ctrl-C) leaves the mark for main()."""
+    global _depositing
+    _depositing = True
+    yield
+    _depositing = False
 
 
 def cmd_resume(args) -> int:
@@ -101,7 +141,8 @@ def cmd_resume(args) -> int:
     if args.config or args.set or args.out or args.overwrite:
         return _error("--resume RUN_DIR: takes no CONFIG, --set, --out or --overwrite (the run keeps its own)")
     print(f"taichi-pile: resuming {args.resume} from its checkpoint", file=sys.stderr)
-    run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True)
+    with _deposition():
+        run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True)
     return _report(tp, run, run.config, args)
 
 
@@ -131,14 +172,30 @@ def cmd_movie(args) -> int:
     cfg = runs[0].config
     name = "_vs_".join(r.path.name for r in runs)
     out = Path(args.out) if args.out else Path(cfg.output.movie_dir) / f"{name}.mp4"
-    path = tp.write_movie(runs if len(runs) > 1 else runs[0], out, fps=args.fps or cfg.output.fps,
-                          colour_by=args.colour_by or cfg.output.colour_by,
-                          force_network=args.force_network, width=args.width, progress=True,
-                          camera=args.camera, follow=args.follow, events=args.events,
-                          t_from=args.t_from, t_to=args.t_to, speed=args.speed,
-                          reference_frame=args.reference_frame)
+    with _writing_analysis(runs, args.events):
+        path = tp.write_movie(runs if len(runs) > 1 else runs[0], out,
+                              fps=cfg.output.fps if args.fps is None else args.fps,
+                              colour_by=args.colour_by or cfg.output.colour_by,
+                              force_network=args.force_network, width=args.width, progress=True,
+                              camera=args.camera, follow=args.follow, events=args.events,
+                              t_from=args.t_from, t_to=args.t_to, speed=args.speed,
+                              reference_frame=args.reference_frame)
     print(path)
     return 0
+
+
+def _writing_analysis(runs, events: bool) -> contextlib.ExitStack:
+    """The locks of the run directories that --events may write analysis.json into."""
+    from .io import lock
+
+    stack = contextlib.ExitStack()
+    try:
+        for run in runs if events else []:
+            stack.enter_context(lock.locked(run.path, "write its analysis for --events"))
+    except BaseException:
+        stack.close()
+        raise
+    return stack
 
 
 def cmd_still(args) -> int:
@@ -146,19 +203,23 @@ def cmd_still(args) -> int:
     from .viz.movie import write_still
 
     runs = [tp.load_run(d) for d in args.run_dir]
-    path = write_still(runs if len(runs) > 1 else runs[0], args.out, time=args.time, width=args.width,
-                       colour_by=args.colour_by or runs[0].config.output.colour_by,
-                       force_network=args.force_network, frame=args.frame, camera=args.camera,
-                       events=args.events, reference_frame=args.reference_frame)
+    with _writing_analysis(runs, args.events):
+        path = write_still(runs if len(runs) > 1 else runs[0], args.out, time=args.time, width=args.width,
+                           colour_by=args.colour_by or runs[0].config.output.colour_by,
+                           force_network=args.force_network, frame=args.frame, camera=args.camera,
+                           events=args.events, reference_frame=args.reference_frame)
     print(path)
     return 0
 
 
 def cmd_report(args) -> int:
     import taichi_pile as tp
+    from .io import lock
     from .viz.report import write_report
 
-    path = write_report(tp.load_run(args.run_dir), width=args.width, progress=True)
+    run = tp.load_run(args.run_dir)
+    with lock.locked(run.path, "write its report"):  # report.html and its files go into the run
+        path = write_report(run, width=args.width, progress=True)
     print(path)
     return 0
 
@@ -166,11 +227,13 @@ def cmd_report(args) -> int:
 def cmd_analyze(args) -> int:
     import taichi_pile as tp
     from . import analysis
+    from .io import lock
     from .viz.figures import write_figures
 
     run = tp.load_run(args.run_dir)
-    report = analysis.write_analysis(run, progress=True)
-    figures = write_figures(run.final, report["results"], run.path)
+    with lock.locked(run.path, "write its analysis"):  # analysis.json and the figures go into the run
+        report = analysis.write_analysis(run, progress=True)
+        figures = write_figures(run.final, report["results"], run.path)
     print(analysis.format_table(report["results"]))
     print("\nwrote " + ", ".join(str(f) for f in report["files"] + figures))
     return 0
@@ -187,11 +250,14 @@ def cmd_sweep(args) -> int:
 
 def cmd_export(args) -> int:
     import taichi_pile as tp
+    from .io import lock
     from .io.export import EXTENSIONS
 
     run = tp.load_run(args.run_dir)
     out = Path(args.out) if args.out else run.path / "export" / f"{run.path.name}{EXTENSIONS[args.format]}"
-    path = tp.export(run, out, format=args.format, frames=args.frames, progress=True)
+    inside = out.resolve().is_relative_to(run.path.resolve())  # then it writes into the run
+    with lock.locked(run.path, "export into it") if inside else contextlib.nullcontext():
+        path = tp.export(run, out, format=args.format, frames=args.frames, progress=True)
     print(path)
     return 0
 
@@ -302,6 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run a command; the project's own errors (bad input, a run that cannot go on) end in one
     line and exit status 2, anything else is a bug and shows its traceback."""
+    from .analysis.report import AnalysisError
     from .config import ConfigError, StabilityWarning
     from .engine.errors import SimulationError
     from .experiments.sweep import SweepError
@@ -309,6 +376,8 @@ def main(argv: list[str] | None = None) -> int:
     from .viz.figures import PlotError
     from .viz.render import RenderError  # MovieError is a RenderError
 
+    global _depositing
+    _depositing = False
     args = build_parser().parse_args(argv)
     plain_format = warnings.formatwarning
     try:
@@ -317,11 +386,18 @@ def main(argv: list[str] | None = None) -> int:
             # a warning starts a line of its own, also in the middle of a progress bar
             warnings.formatwarning = lambda msg, cat, *a, **k: f"\ntaichi-pile: warning: {msg}\n"
             return args.func(args)
-    except (ConfigError, RunError, SimulationError, SweepError, RenderError, PlotError) as exc:
+    except (ConfigError, RunError, SimulationError, SweepError, RenderError, PlotError, AnalysisError) as exc:
         return _error(str(exc))
     except KeyboardInterrupt:
-        print("\ntaichi-pile: interrupted; the run directory is marked incomplete (a run goes on with "
-              "taichi-pile run --resume RUN_DIR)", file=sys.stderr)
+        from .progress import end_line
+
+        end_line()
+        if _depositing:  # the deposition itself was stopped (after its checkpoint)
+            print("taichi-pile: interrupted; the run directory is marked incomplete (a run goes on with "
+                  "taichi-pile run --resume RUN_DIR)", file=sys.stderr)
+        else:  # a movie, a still, an analysis: the run directory is as it was
+            print("taichi-pile: interrupted; nothing partial was left (files are written whole or "
+                  "not at all), the run directory is as it was", file=sys.stderr)
         return 130
     finally:
         warnings.formatwarning = plain_format

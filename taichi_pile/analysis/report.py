@@ -27,12 +27,36 @@ from .repose import fit_angle_of_repose
 from .stress_files import stress_summary, write_stress_files
 
 
+class AnalysisError(ValueError):
+    """A state the analyses cannot measure (discs at NaN, a pile below the floor); the message
+    says why."""
+
+
+def check_measurable(snap: Snapshot, pile: np.ndarray) -> None:
+    """Refuse, with the reason, a state whose pile cannot be measured: an exploded or tunnelled
+    run (the geometry would fail with a bare 'math domain error')."""
+    bad = ~np.all(np.isfinite(snap.position), axis=1) | ~np.all(np.isfinite(snap.velocity), axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise AnalysisError(f"the state at t = {snap.time:g} s cannot be measured: disc {i} is at "
+                            f"{tuple(snap.position[i].tolist())} with velocity {tuple(snap.velocity[i].tolist())} "
+                            f"({int(bad.sum())} discs not finite): the run exploded")
+    if pile.any() and snap.floor and float((snap.position[pile, 1] + snap.radius[pile]).max()) <= 0.0:
+        raise AnalysisError(f"the state at t = {snap.time:g} s cannot be measured: its pile of "
+                            f"{int(pile.sum())} discs lies below the floor y = 0 (they fell through it: "
+                            f"the run exploded or its discs tunnelled)")
+
+
 def analyze(snap: Snapshot, gravity: float = 9.81, period: float | None = None) -> dict[str, Any]:
-    """Every measure of one snapshot, as a JSON-serialisable dict (NaN written as null).
-    gravity (m/s^2): for the floor's load against the discs' weight; period: a periodic x's
-    length (config domain.periodic_x) for the stresses."""
+    """Every measure of one snapshot, as a JSON-serialisable dict (NaN written as null); a
+    state that cannot be measured raises an AnalysisError saying why. gravity (m/s^2): for the
+    floor's load against the discs' weight; period: a periodic x's length (config
+    domain.periodic_x) for the stresses."""
+    if snap.n_discs and not np.all(np.isfinite(snap.position)):
+        check_measurable(snap, np.zeros(snap.n_discs, dtype=bool))
     ctx = PileContext.of(snap)
     pile = ctx.pile
+    check_measurable(snap, pile)
     fit = fit_angle_of_repose(snap, ctx=ctx)
     pk = packing(snap, ctx=ctx)
     voids = pk.void_areas / ctx.mean_disc_area if len(pk.void_areas) else np.zeros(0)
@@ -86,7 +110,10 @@ def analyze_run(run, events: bool = True, event_params: EventParams | None = Non
     except Exception:  # noqa: BLE001 - a run without a readable config still has numbers
         out["config"] = {}
         gravity, period = 9.81, None
-    out["final"] = analyze(final, gravity, period)
+    try:
+        out["final"] = analyze(final, gravity, period)
+    except AnalysisError as exc:  # name the run
+        raise AnalysisError(f"{getattr(run, 'path', 'run')}: {exc}") from None
     if events:
         frames = _Strided(run.snapshots, stride, progress)
         ev = detect_events(frames, event_params)

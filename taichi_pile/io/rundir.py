@@ -3,8 +3,9 @@
 A run directory holds
 
     manifest.json   format, version, config, versions, arch, and one entry per frame
-                    (file, time, n_discs, n_contacts), rewritten every few seconds;
-                    "complete" is true only after the final state and summary.json exist
+                    (file, time, n_discs, n_contacts, and once written its bytes and sha256),
+                    rewritten every few seconds; "complete" is true only after the final
+                    state and summary.json exist; "checksum" seals its own content
     frames/NNNNNN.npz   one compressed frame a snapshot (display precision: float32)
     final.npz       the final state in full precision (float64)
     summary.json    wall time, steps, disc-steps per second, max overlap, discs apart
@@ -13,10 +14,15 @@ Every file is written to a temporary name in the same directory and renamed into
 interrupted run never leaves an unreadable frame and never looks complete. With
 background=True a helper process writes the frames and the manifest (io/frame_writer.py), in
 the order they are handed over: a manifest never lists a frame that is not on disk.
+
+The reader checks what it reads (a frame's size and SHA-256, the manifest's and summary's
+checksums) and raises a RunError naming a damaged file. Writers hold the directory's lock
+(io/lock.py).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -26,7 +32,7 @@ import numpy as np
 
 from .atomic import write_json_atomic
 from .frame_writer import FrameWorker, SyncFiles
-from .snapshot import RunError, Snapshot
+from .snapshot import RunError, Snapshot, write_npz
 
 RUN_FORMAT = "taichi-pile-run"
 RUN_FORMAT_VERSION = 1
@@ -77,12 +83,25 @@ class RunWriter:
         self.close()
 
     def _write_manifest(self) -> None:
-        self.files.write_json(self.path / "manifest.json", self.manifest)
+        self._record_digests()
+        self.files.write_json(self.path / "manifest.json", sealed(self.manifest))
         self._manifest_written = time.monotonic()
 
     def drain(self) -> None:
-        """Wait until every frame handed over is on disk (raises a failure to write one)."""
+        """Wait until every frame handed over is on disk (raises a failure to write one);
+        the manifest then holds the size and checksum of each."""
         self.files.drain()
+        self._record_digests()
+
+    def _record_digests(self) -> None:
+        """Each frame's size and SHA-256 into its manifest entry, once its writer has reported
+        it (a checkpoint's manifest, taken after drain(), has them all: --resume checks them)."""
+        for entry in self.manifest["frames"]:
+            if "sha256" not in entry:
+                digest = self.files.digests.pop(str(self.path / entry["file"]), None)
+                if digest is None:
+                    continue
+                entry.update(digest)
 
     def close(self) -> None:
         """End the helper process, if any, after it has written what it holds."""
@@ -109,11 +128,11 @@ class RunWriter:
 
     def finish(self, final: Snapshot, summary: dict[str, Any]) -> None:
         self.drain()  # every frame on disk before the run can look complete
-        final.to_npz(self.path / "final.npz", precision="f64")
-        write_json_atomic(self.path / "summary.json", summary)
+        self.manifest["final_digest"] = write_npz(self.path / "final.npz", final.npz_arrays(precision="f64"))
+        write_json_atomic(self.path / "summary.json", sealed(summary))
         self.manifest["complete"] = True
         self.manifest["final"] = "final.npz"
-        write_json_atomic(self.path / "manifest.json", self.manifest)
+        write_json_atomic(self.path / "manifest.json", sealed(self.manifest))
         self.close()
 
 
@@ -130,7 +149,8 @@ class SnapshotSeries(Sequence):
     def __getitem__(self, k):
         if isinstance(k, slice):
             return [self[i] for i in range(*k.indices(len(self)))]
-        return Snapshot.from_npz(self._root / self._entries[k]["file"])
+        entry = self._entries[k]
+        return Snapshot.from_npz(self._root / entry["file"], digest=entry)
 
     def __iter__(self) -> Iterator[Snapshot]:
         for k in range(len(self)):
@@ -153,10 +173,12 @@ class Run:
             self.manifest = json.loads(mpath.read_text())
         except FileNotFoundError:
             raise RunError(f"{mpath}: missing; {self.path} is not a run directory") from None
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError) as exc:  # JSONDecodeError and UnicodeDecodeError
             raise RunError(f"{mpath}: corrupt manifest ({exc})") from None
-        if self.manifest.get("format") != RUN_FORMAT:
+        if not isinstance(self.manifest, dict) or self.manifest.get("format") != RUN_FORMAT:
             raise RunError(f"{mpath}: not a taichi-pile run manifest")
+        self.manifest = unsealed(self.manifest, mpath)
+        _check_manifest(self.manifest, mpath)
         if not self.manifest.get("complete") and not allow_incomplete:
             raise RunError(f"{self.path}: the run is incomplete (interrupted or still running)")
         self.snapshots = SnapshotSeries(self.path, self.manifest.get("frames", []))
@@ -167,14 +189,18 @@ class Run:
 
     @property
     def config(self):
-        from ..config import Config
+        from ..config import Config, ConfigError
 
-        return Config.from_dict(self.manifest["config"])
+        try:
+            return Config.from_dict(self.manifest["config"])
+        except ConfigError as exc:
+            raise RunError(f"{self.path / 'manifest.json'}: its configuration is not valid ({exc})") from None
 
     @property
     def final(self) -> Snapshot:
         if self.complete:
-            return Snapshot.from_npz(self.path / self.manifest.get("final", "final.npz"))
+            return Snapshot.from_npz(self.path / self.manifest.get("final", "final.npz"),
+                                     digest=self.manifest.get("final_digest"))
         if len(self.snapshots) == 0:
             raise RunError(f"{self.path}: the run has no frames yet")
         return self.snapshots[-1]
@@ -183,14 +209,58 @@ class Run:
     def summary(self) -> dict[str, Any]:
         spath = self.path / "summary.json"
         try:
-            return json.loads(spath.read_text())
+            summary = json.loads(spath.read_text())
         except FileNotFoundError:
             raise RunError(f"{spath}: missing (the run is incomplete)") from None
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError) as exc:  # JSONDecodeError and UnicodeDecodeError
             raise RunError(f"{spath}: corrupt ({exc})") from None
+        if not isinstance(summary, dict):
+            raise RunError(f"{spath}: corrupt (not a JSON table)")
+        return unsealed(summary, spath)
 
     def __repr__(self) -> str:
         return f"Run({str(self.path)!r}, frames={len(self.snapshots)}, complete={self.complete})"
+
+
+def _canonical_digest(data: dict) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def sealed(data: dict[str, Any]) -> dict[str, Any]:
+    """`data` with a "checksum": the SHA-256 of its canonical JSON. A JSON file damaged so that
+    it still parses (a digit changed in a time, a frame's name) is then refused, not believed."""
+    return dict(data, checksum=_canonical_digest(data))
+
+
+def unsealed(data: dict[str, Any], path: Path) -> dict[str, Any]:
+    """`data` read back without its checksum, after checking it (files written before there
+    was one have none)."""
+    if "checksum" not in data:
+        return data
+    data = dict(data)
+    checksum = data.pop("checksum")
+    if checksum != _canonical_digest(data):
+        raise RunError(f"{path}: corrupt (its content does not match its checksum)")
+    return data
+
+
+def _check_manifest(manifest: dict, mpath: Path) -> None:
+    """The manifest's parts that the readers use, each of its type: a damaged manifest that is
+    still JSON is refused here, naming it, not later with a KeyError."""
+    def bad(what: str) -> RunError:
+        return RunError(f"{mpath}: corrupt manifest ({what})")
+
+    frames = manifest.get("frames", [])
+    if not isinstance(frames, list):
+        raise bad("frames is not a list")
+    for k, e in enumerate(frames):
+        if not (isinstance(e, dict) and isinstance(e.get("file"), str)
+                and isinstance(e.get("time"), (int, float)) and not isinstance(e.get("time"), bool)):
+            raise bad(f"frames[{k}] is not a frame entry with a file and a time")
+    if not isinstance(manifest.get("config"), dict):
+        raise bad("config is not a table")
+    if not isinstance(manifest.get("final", "final.npz"), str):
+        raise bad("final is not a file name")
 
 
 def load_run(path: str | Path, allow_incomplete: bool = False) -> Run:
