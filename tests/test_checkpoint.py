@@ -139,6 +139,13 @@ def _frames_equal(a: tp.Run, b: tp.Run) -> None:
         _assert_same(fa, fb)
 
 
+def _timeseries_equal(a: tp.Run, b: tp.Run) -> None:
+    """The resumed run's time series: cut back to its checkpoint and continued, no row twice,
+    the events column going on from the frames before (byte for byte the run never stopped)."""
+    assert len(a.timeseries) == len(a.snapshots) and np.all(np.diff(a.timeseries["time"]) > 0)
+    assert (a.path / "timeseries.csv").read_text() == (b.path / "timeseries.csv").read_text()
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The run never interrupted."""
@@ -185,6 +192,7 @@ def test_a_killed_deposition_resumes_to_the_same_pile(tmp_path, reference):
     assert not (out / "checkpoint.npz").exists()
     _assert_same(resumed.final, reference.final)
     _frames_equal(resumed, reference)
+    _timeseries_equal(resumed, reference)
     for key in ("config", "arch", "precision", "kernel_mode", "complete", "final"):
         assert resumed.manifest[key] == reference.manifest[key], key
     for key in ("n_discs", "simulated_time", "steps", "disc_steps", "settled", "max_overlap_m",
@@ -253,6 +261,7 @@ def test_ctrl_c_leaves_whole_frames_only_and_the_run_resumes(tmp_path, reference
     resumed = tp.load_run(out)
     _assert_same(resumed.final, reference.final)
     _frames_equal(resumed, reference)
+    _timeseries_equal(resumed, reference)
     assert resumed.summary["frames"] == reference.summary["frames"]
 
 

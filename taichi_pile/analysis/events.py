@@ -114,25 +114,43 @@ def detect_events(frames: Sequence[Snapshot], params: EventParams | None = None,
     in consecutive intervals are one event.
     """
     P = params or EventParams(**kw)
-    events: list[Event] = []
-    before: PileContext | None = None  # the previous frame, frame a of the next interval
-    streak = np.zeros(0, dtype=np.int64)  # frames in a row each disc has been in the pile
-    for fi in range(len(frames)):
-        after = PileContext.of(frames[fi])
-        if before is None:
-            before = after
-            streak = after.pile.astype(np.int64) * (P.landing_frames + 1)  # the first frame: settled
-            continue
-        ctx_a, before = before, after
+    tracker = EventTracker(P)
+    events = [e for snap in frames for e in tracker.add(snap)]
+    if P.merge:
+        events = merge_events(events)
+    return events
+
+
+class EventTracker:
+    """The events of a series found frame by frame: add(snap) gives the (unmerged) events of
+    the interval from the previous frame to snap. What detect_events runs, and what a time
+    series written as the run goes uses (it cannot wait for the whole series)."""
+
+    def __init__(self, params: EventParams | None = None):
+        self.P = params or EventParams()
+        self.before: PileContext | None = None  # the previous frame, frame a of the next interval
+        self.streak = np.zeros(0, dtype=np.int64)  # frames in a row each disc has been in the pile
+        self.fi = -1  # the index of the last frame added
+
+    def add(self, snap: Snapshot) -> list[Event]:
+        P = self.P
+        self.fi += 1
+        fi = self.fi
+        after = PileContext.of(snap)
+        if self.before is None:
+            self.before = after
+            self.streak = after.pile.astype(np.int64) * (P.landing_frames + 1)  # the first frame: settled
+            return []
+        ctx_a, self.before = self.before, after
         a, b = ctx_a.snap, after.snap
         pile_a, pile_b = ctx_a.pile, after.pile
         na = a.n_discs
         grown = np.zeros(b.n_discs, dtype=np.int64)
-        grown[:min(len(streak), b.n_discs)] = streak[:b.n_discs]
+        grown[:min(len(self.streak), b.n_discs)] = self.streak[:b.n_discs]
         streak_a = grown[:na].copy()
-        streak = np.where(pile_b, grown + 1, 0)
+        self.streak = np.where(pile_b, grown + 1, 0)
         if na == 0 or b.n_discs < na or not pile_a.any():
-            continue
+            return []
         d_mean = 2.0 * float(np.mean(a.radius[pile_a]))
         disp = b.position[:na].astype(float) - a.position.astype(float)
         dist = np.hypot(disp[:, 0], disp[:, 1])
@@ -143,8 +161,9 @@ def detect_events(frames: Sequence[Snapshot], params: EventParams | None = None,
         joined = np.concatenate([joined, new[pile_b[na:]]])
         impacts = b.position[joined].astype(float) if len(joined) else np.zeros((0, 2))
         if not moving.any():
-            continue
+            return []
         depth = depth_below_surface(a, ctx_a.surface)
+        events: list[Event] = []
         at_surface = depth <= P.surface_depth * d_mean
         for g in _groups(a, moving, P.link_gap):
             cen = a.position[g].astype(float).mean(axis=0)
@@ -171,30 +190,42 @@ def detect_events(frames: Sequence[Snapshot], params: EventParams | None = None,
             if kind == "internal_landslide":
                 ev.slip_angle = _slip_angle(a, g, moving, pile_a)
             events.append(ev)
-    if P.merge:
-        events = merge_events(events)
-    return events
+        return events
 
 
 def merge_events(events: list[Event]) -> list[Event]:
     """Events of one kind sharing a disc in consecutive intervals, as one event each."""
-    out: list[Event] = []
-    open_: list[Event] = []  # events that ended at the previous interval
     by_frame: dict[int, list[Event]] = {}
     for e in events:
         by_frame.setdefault(e.frame, []).append(e)
-    last_frame = None
+    merger = EventMerger()
     for f in sorted(by_frame):
-        still = []
-        for e in by_frame[f]:
+        merger.add(f, by_frame[f])
+    return merger.events
+
+
+class EventMerger:
+    """merge_events interval by interval: add(frame, the events of that interval) in frame
+    order; `events` holds the merged events so far (a host event grows in place)."""
+
+    def __init__(self):
+        self.events: list[Event] = []
+        self._open: list[Event] = []  # events that ended at the previous interval
+        self._last_frame: int | None = None
+
+    def add(self, frame: int, events: list[Event]) -> list[Event]:
+        """Merge the events of interval `frame`; returns those that start a new event."""
+        started, still = [], []
+        for e in events:
             host = None
-            if last_frame == f - 1:
-                for o in open_:
+            if self._last_frame == frame - 1:
+                for o in self._open:
                     if o.kind == e.kind and set(o.discs) & set(e.discs):
                         host = o
                         break
             if host is None:
-                out.append(e)
+                self.events.append(e)
+                started.append(e)
                 still.append(e)
             else:
                 merged = sorted(set(host.discs) | set(e.discs))
@@ -205,9 +236,9 @@ def merge_events(events: list[Event]) -> list[Event]:
                 host.discs = merged
                 if host not in still:
                     still.append(host)
-        open_ = still
-        last_frame = f
-    return out
+        self._open = still
+        self._last_frame = frame
+        return started
 
 
 def event_summary(events: list[Event]) -> dict[str, Any]:

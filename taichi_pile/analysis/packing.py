@@ -84,6 +84,7 @@ def packing(
     max_pixels: int = 4_000_000,
     min_void_pixels: int = 3,
     ctx: PileContext | None = None,
+    voids: bool = True,
 ) -> Packing:
     """Packing fraction and voids of the pile core, on a pixel map.
 
@@ -96,7 +97,8 @@ def packing(
     closed ones (not touching the core's boundary) and larger than `min_void_pixels` (smaller
     ones are the pixelised cusps of the gaps between touching discs) give the void size
     distribution; every void pixel counts in the packing fraction. ctx: the snapshot's
-    PileContext, if made already.
+    PileContext, if made already. voids=False: the fraction only (the voids are not found,
+    which is most of the cost: a time series of a thousand frames wants only the fraction).
     """
     if region is None:
         pile = pile_mask(snap) if ctx is None else ctx.pile
@@ -139,6 +141,9 @@ def packing(
                        (x0, x1, y0, y1), core_discs)
     frac = float((img & core).sum() / n_core)
     void = core & ~img
+    if not voids:
+        return Packing(frac, n_core * pix * pix, pix, sd, fd, np.zeros(0), 0, np.zeros((0, 0), dtype=np.int8),
+                       (x0, x0 + nx * pix, y0, y0 + ny * pix), core_discs)
     lab = _label4(void)
     vmap = np.where(core, np.where(img, 0, 1), -1).astype(np.int8)
     areas, n_cut = np.zeros(0), 0

@@ -30,10 +30,15 @@ _WRITERS = {"npz": write_npz, "json": write_json_atomic}
 
 
 class SyncFiles:
-    """Writes each file at once, in the calling process."""
+    """Writes each file at once, in the calling process; hook(path, arrays) after each .npz."""
+
+    def __init__(self, hook=None):
+        self.hook = hook
 
     def write_npz(self, path: Path, arrays: dict) -> None:
         write_npz(path, arrays)
+        if self.hook is not None:
+            self.hook(path, arrays)
 
     def write_json(self, path: Path, data: Any) -> None:
         write_json_atomic(path, data)
@@ -46,12 +51,14 @@ class SyncFiles:
 
 
 class FrameWorker:
-    """Writes the files handed to it in a helper process (see the module docstring)."""
+    """Writes the files handed to it in a helper process (see the module docstring).
+    hook: a picklable callable, hook(path, arrays), that the helper calls after each .npz it
+    writes (its failure counts as that file's)."""
 
-    def __init__(self, max_pending: int = 8):
+    def __init__(self, max_pending: int = 8, hook=None):
         self.max_pending = max(1, int(max_pending))
         self._conn, child = processes.context().Pipe(duplex=True)
-        self._process = processes.start(_serve, (child,), "taichi-pile frame writer")
+        self._process = processes.start(_serve, (child, hook), "taichi-pile frame writer")
         child.close()  # so that a helper that dies shows as the end of the pipe
         self._pending: list[str] = []  # the files handed over and not yet reported written
         self._failure: str | None = None  # the first failure, once it has been raised
@@ -123,8 +130,9 @@ class FrameWorker:
         raise RunError(self._failure) from None
 
 
-def _serve(conn) -> None:
-    """The helper: write each file received, report it, until None or the end of the pipe."""
+def _serve(conn, hook=None) -> None:
+    """The helper: write each file received (and hand each .npz to the hook), report it,
+    until None or the end of the pipe."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_IGN)
     failed = False
@@ -141,6 +149,8 @@ def _serve(conn) -> None:
             continue
         try:
             _WRITERS[kind](Path(path), data)
+            if kind == "npz" and hook is not None:
+                hook(Path(path), data)
         except BaseException as exc:  # the run's process decides what a failure means
             failed = True
             conn.send(("failed", path, f"{type(exc).__name__}: {exc}"))

@@ -8,11 +8,14 @@ A run directory holds
     frames/NNNNNN.npz   one compressed frame a snapshot (display precision: float32)
     final.npz       the final state in full precision (float64)
     summary.json    wall time, steps, disc-steps per second, max overlap, discs apart
+    timeseries.csv  one row a frame (analysis/timeseries.py), appended as the frames are written
 
 Every file is written to a temporary name in the same directory and renamed into place, so an
 interrupted run never leaves an unreadable frame and never looks complete. With
 background=True a helper process writes the frames and the manifest (io/frame_writer.py), in
 the order they are handed over: a manifest never lists a frame that is not on disk.
+frame_hook: called as hook(frame_path, arrays) after each frame is written, in the process
+that writes it (the time series' recorder: this layer only hands it the arrays).
 """
 
 from __future__ import annotations
@@ -47,26 +50,26 @@ class RunWriter:
     """
 
     def __init__(self, path: str | Path, manifest: dict[str, Any], manifest_every: float = 2.0,
-                 background: bool = False):
+                 background: bool = False, frame_hook=None):
         self.path = Path(path)
         if (self.path / "manifest.json").exists():
             raise RunError(f"{self.path}: a run already exists here; choose another --out or remove it")
         (self.path / "frames").mkdir(parents=True, exist_ok=True)
         self.manifest = dict(manifest, format=RUN_FORMAT, version=RUN_FORMAT_VERSION, complete=False, frames=[])
         self.manifest_every = manifest_every
-        self.files = FrameWorker() if background else SyncFiles()
+        self.files = FrameWorker(hook=frame_hook) if background else SyncFiles(hook=frame_hook)
         self._write_manifest()
 
     @classmethod
     def reopen(cls, path: str | Path, manifest: dict[str, Any], manifest_every: float = 2.0,
-               background: bool = False) -> "RunWriter":
+               background: bool = False, frame_hook=None) -> "RunWriter":
         """A writer that goes on with an interrupted run in `path` from `manifest` (the one a
         checkpoint holds: frames written after it are written again, under the same names)."""
         writer = cls.__new__(cls)
         writer.path = Path(path)
         writer.manifest = dict(manifest)
         writer.manifest_every = manifest_every
-        writer.files = FrameWorker() if background else SyncFiles()
+        writer.files = FrameWorker(hook=frame_hook) if background else SyncFiles(hook=frame_hook)
         writer._write_manifest()
         return writer
 
@@ -189,6 +192,13 @@ class Run:
         except (OSError, json.JSONDecodeError) as exc:
             raise RunError(f"{spath}: corrupt ({exc})") from None
 
+    @property
+    def timeseries(self) -> np.ndarray:
+        """timeseries.csv as a numpy structured array, a row a frame: run.timeseries["time"],
+        run.timeseries["kinetic_energy"], ... (the columns: analysis/timeseries.py). Counts are
+        integers, the rest float64 (NaN where a measure has no value, e.g. no pile yet)."""
+        return read_csv_table(self.path / "timeseries.csv")
+
     def __repr__(self) -> str:
         return f"Run({str(self.path)!r}, frames={len(self.snapshots)}, complete={self.complete})"
 
@@ -196,3 +206,35 @@ class Run:
 def load_run(path: str | Path, allow_incomplete: bool = False) -> Run:
     """The run stored in `path` (see the module docstring for the layout)."""
     return Run(path, allow_incomplete=allow_incomplete)
+
+
+def read_csv_table(path: Path) -> np.ndarray:
+    """A numeric CSV with a header line as a structured array: a column of integers only as
+    int64, any other as float64. A last line without its newline (a writer stopped in the
+    middle of it) is left out."""
+    try:
+        lines = Path(path).read_text().splitlines(keepends=True)
+    except FileNotFoundError:
+        raise RunError(f"{path}: missing (`taichi-pile analyze {Path(path).parent}` writes it)") from None
+    if lines and not lines[-1].endswith("\n"):
+        lines.pop()
+    if not lines:
+        raise RunError(f"{path}: empty (no header line)")
+    names = lines[0].strip().split(",")
+    try:
+        cells = [line.strip().split(",") for line in lines[1:] if line.strip()]
+        if any(len(c) != len(names) for c in cells):
+            raise ValueError("a row with the wrong number of columns")
+        columns = list(zip(*cells)) if cells else [() for _ in names]
+        arrays = []
+        for col in columns:
+            try:
+                arrays.append(np.array([int(v) for v in col], dtype=np.int64))
+            except ValueError:
+                arrays.append(np.array([float(v) for v in col], dtype=np.float64))
+    except ValueError as exc:
+        raise RunError(f"{path}: not a readable table ({exc})") from None
+    table = np.zeros(len(cells), dtype=[(n, a.dtype) for n, a in zip(names, arrays)])
+    for n, a in zip(names, arrays):
+        table[n] = a
+    return table

@@ -113,16 +113,21 @@ class Snapshot:
         path = Path(path)
         try:
             with np.load(path) as data:
-                contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
-                # frames written before walls existed have no frozen/walls/floor: the defaults
-                kw = {f.name: data[f.name] for f in fields(cls)
-                      if f.name not in ("time", "step", "contacts", "floor") and f.name in data}
-                floor = bool(data["floor"]) if "floor" in data else True
-                return cls(time=float(data["time"]), step=int(data["step"]), contacts=contacts, floor=floor, **kw)
+                return cls.from_arrays(data)
         except FileNotFoundError:
             raise RunError(f"{path}: frame file is missing") from None
         except (OSError, KeyError, ValueError, EOFError) as exc:
             raise RunError(f"{path}: not a readable snapshot frame ({exc})") from None
+
+    @classmethod
+    def from_arrays(cls, data) -> "Snapshot":
+        """The snapshot of a frame's arrays (`npz_arrays`, or an open .npz file), by name."""
+        contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
+        # frames written before walls existed have no frozen/walls/floor: the defaults
+        kw = {f.name: data[f.name] for f in fields(cls)
+              if f.name not in ("time", "step", "contacts", "floor") and f.name in data}
+        floor = bool(data["floor"]) if "floor" in data else True
+        return cls(time=float(data["time"]), step=int(data["step"]), contacts=contacts, floor=floor, **kw)
 
 
 def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
