@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import shutil
 import sys
 import time
@@ -117,6 +118,8 @@ def _report(tp, run, cfg, args) -> int:
         print(f"stopped early: {s['stopped_early']}")
     if cfg.output.movie and not args.no_movie:
         movie_path = Path(cfg.output.movie_dir) / f"{run.path.name}.mp4"
+        if not getattr(args, "overwrite", False):  # never replace an older movie without a word
+            movie_path = _free_path(movie_path)
         t0 = time.perf_counter()
         path = tp.write_movie(run, movie_path, fps=cfg.output.fps, colour_by=cfg.output.colour_by,
                               force_network=cfg.output.force_network, progress=not args.quiet)
@@ -124,13 +127,42 @@ def _report(tp, run, cfg, args) -> int:
     return 0
 
 
+def _free_path(path: Path) -> Path:
+    """path, or the first of path-2, path-3, ... (same suffix) that does not exist."""
+    k = 2
+    free = path
+    while free.exists():
+        free = path.with_name(f"{path.stem}-{k}{path.suffix}")
+        k += 1
+    return free
+
+
+def movie_name(args, cfg) -> str:
+    """The default movie file name: the runs' names and what the options change, so that
+    `movie runs/rough --colour-by displacement` writes rough_displacement.mp4 beside rough.mp4."""
+    parts = ["_vs_".join(Path(d).name for d in args.run_dir)]
+    if args.colour_by and args.colour_by != cfg.output.colour_by:
+        parts.append(args.colour_by)
+    parts += [tag for on, tag in ((args.force_network, "forces"), (args.events, "events"),
+                                  (args.reference_frame == "drum", "drum_frame"), (args.follow, "follow"))
+              if on]
+    if args.camera != "pile":
+        parts.append("camera_" + re.sub(r"[^0-9A-Za-z.-]+", "_", args.camera))
+    if args.t_from is not None or args.t_to is not None:
+        parts.append(f"{args.t_from or 0:g}-{'end' if args.t_to is None else format(args.t_to, 'g')}s")
+    if args.speed is not None:
+        parts.append(f"speed{args.speed:g}")
+    return "_".join(parts) + ".mp4"
+
+
 def cmd_movie(args) -> int:
     import taichi_pile as tp
 
     runs = [tp.load_run(d) for d in args.run_dir]
     cfg = runs[0].config
-    name = "_vs_".join(r.path.name for r in runs)
-    out = Path(args.out) if args.out else Path(cfg.output.movie_dir) / f"{name}.mp4"
+    out = Path(args.out) if args.out else Path(cfg.output.movie_dir) / movie_name(args, cfg)
+    if out.exists() and not args.overwrite:
+        return _error(f"{out}: exists; pass --overwrite to replace it, or choose another --out")
     path = tp.write_movie(runs if len(runs) > 1 else runs[0], out, fps=args.fps or cfg.output.fps,
                           colour_by=args.colour_by or cfg.output.colour_by,
                           force_network=args.force_network, width=args.width, progress=True,
@@ -168,8 +200,12 @@ def cmd_analyze(args) -> int:
     from . import analysis
     from .viz.figures import write_figures
 
+    from .analysis.timeseries import FILE, write_timeseries
+
     run = tp.load_run(args.run_dir)
     report = analysis.write_analysis(run, progress=True)
+    if not (run.path / FILE).exists():  # a run from before runs wrote their time series
+        report["files"].append(str(write_timeseries(run, progress=True)))
     figures = write_figures(run.final, report["results"], run.path)
     print(analysis.format_table(report["results"]))
     print("\nwrote " + ", ".join(str(f) for f in report["files"] + figures))
@@ -241,11 +277,16 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("movie", help="render one run, or several side by side, into a movie (.mp4 or .gif)")
     m.add_argument("run_dir", nargs="+", help="run directories; two or more are shown side by side "
                    "on one time axis and at one scale (a shorter run holds its last frame)")
-    m.add_argument("--colour-by", choices=COLOUR_MODES)
-    m.add_argument("--force-network", action="store_true")
-    m.add_argument("--fps", type=int)
-    m.add_argument("--width", type=int, default=1280)
-    m.add_argument("--out", help="movie file (default: movies/<run name>.mp4)")
+    m.add_argument("--colour-by", choices=COLOUR_MODES, metavar="MODE",
+                   help=f"what the discs' colour shows: {', '.join(COLOUR_MODES)} "
+                        "(default: the run's output.colour_by)")
+    m.add_argument("--force-network", action="store_true",
+                   help="draw the contact force network over the discs (line width ~ normal force)")
+    m.add_argument("--fps", type=int, help="frames per second of the movie (default: the run's output.fps)")
+    m.add_argument("--width", type=int, default=1280, help="movie width in pixels (default: 1280)")
+    m.add_argument("--out", help="movie file, .mp4 or .gif (default: movies/<run name>[_<options>].mp4, "
+                                 "e.g. rough_displacement.mp4)")
+    m.add_argument("--overwrite", action="store_true", help="replace the movie file if it exists")
     _view_arguments(m)
     m.add_argument("--follow", action="store_true",
                    help="the frame starts small and grows with the pile, smoothly (with --camera pile)")
@@ -306,6 +347,7 @@ def main(argv: list[str] | None = None) -> int:
     from .engine.errors import SimulationError
     from .experiments.sweep import SweepError
     from .io.snapshot import RunError
+    from .progress import one_line
     from .viz.figures import PlotError
     from .viz.render import RenderError  # MovieError is a RenderError
 
@@ -314,8 +356,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default", StabilityWarning)
-            # a warning starts a line of its own, also in the middle of a progress bar
-            warnings.formatwarning = lambda msg, cat, *a, **k: f"\ntaichi-pile: warning: {msg}\n"
+            # every warning one line of its own, also in the middle of a progress bar
+            warnings.formatwarning = lambda msg, cat, *a, **k: one_line(msg, cat)
             return args.func(args)
     except (ConfigError, RunError, SimulationError, SweepError, RenderError, PlotError) as exc:
         return _error(str(exc))

@@ -156,3 +156,25 @@ def test_an_interrupted_run_never_looks_complete(tmp_path):
     (tmp_path / "cut" / "frames" / "000000.npz").write_bytes(b"garbage")
     with pytest.raises(tp.RunError, match="000000.npz: not a readable snapshot"):
         tp.load_run(tmp_path / "cut", allow_incomplete=True).snapshots[0]
+
+
+def test_a_blocked_drop_point_is_an_error_naming_it(tmp_path, capsys):
+    """A drop point just above the floor: the pile reaches it after a few discs. The run
+    directory is written (its pile can be looked at), but the run is an error, not a pile
+    that "settled": DropPointBlocked from the API, exit 2 and one line from the CLI."""
+    from taichi_pile.cli import main
+    from taichi_pile.experiments.deposition import DropPointBlocked
+
+    cfg = config(deposition={"n_discs": 12, "drop_point": [0.0, 0.07], "interval": 0.05, "max_wait": 0.2,
+                             "final_settle_max": 0.2, "diameters": {"distribution": "mono", "value": 0.03}},
+                 output={"movie": False})
+    with pytest.raises(DropPointBlocked, match=r"^deposition\.drop_point: disc \d+ could not be released"):
+        tp.deposit(cfg, out=tmp_path / "api", progress=False)
+    run = tp.load_run(tmp_path / "api")
+    assert 0 < run.summary["discs_released"] == run.final.n_discs < 12
+    cfg.to_toml(tmp_path / "low.toml")
+    capsys.readouterr()
+    assert main(["run", str(tmp_path / "low.toml"), "--out", str(tmp_path / "cli"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("taichi-pile: error: deposition.drop_point: disc ") and "of 12 discs" in err[-1]
+    assert not any("settled" in line for line in err)

@@ -14,6 +14,9 @@ deposit(cfg, out=..., resume=True) goes on from it exactly: with the serial kern
 killed at any moment and resumed ends with the same frames, manifest and final.npz as a run
 never interrupted. The checkpoint is removed once the run is complete.
 
+Time series: each frame's row of timeseries.csv (analysis/timeseries.py) is computed from the
+arrays handed over, by whoever writes the frame (the helper process, when there is one).
+
 Frames: the loop reads each snapshot back from the engine and hands its arrays to a helper
 process that compresses and writes the file (io/frame_writer.py; on a machine with one CPU
 the loop writes them itself), so the next stretch of stepping runs meanwhile. A checkpoint
@@ -28,13 +31,13 @@ import math
 import platform
 import signal
 import time
-import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..analysis.timeseries import FILE as TIMESERIES, TimeseriesRecorder
 from ..config import Config
 from ..io.rundir import Run, RunWriter
 from ..io.snapshot import RunError
@@ -117,9 +120,26 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     manifest = _manifest(cfg, sim)
     if start_from is not None:
         manifest["start_from"] = {"run": str(start_from), "discs": int(pile.n_discs)}
-    with RunWriter(out, manifest=manifest, background=background_frames()) as writer:
+    recorder = TimeseriesRecorder(Path(out) / TIMESERIES, cfg.gravity)
+    with RunWriter(out, manifest=manifest, background=background_frames(), frame_hook=recorder) as writer:
         _Deposition(cfg, sim, writer, progress).run()
-    return Run(out)
+    return _checked(Run(out))
+
+
+class DropPointBlocked(RunError):
+    """The pile (or a tower of discs) reached the drop point before every disc was released."""
+
+
+def _checked(run: Run) -> Run:
+    """The run, or DropPointBlocked when it could not release all its discs: an error, not a
+    pile (the run directory is complete all the same, so the pile it made can be looked at)."""
+    why = run.summary.get("stopped_early")
+    if why:
+        dep = run.config.deposition
+        raise DropPointBlocked(
+            f"deposition.drop_point: {why}, so only {run.summary['discs_released']} of {dep.n_discs} discs were released (the pile in {run.path}); raise the drop point, "
+            f"move it off the pile's top or release fewer discs (deposition.n_discs)")
+    return run
 
 
 def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
@@ -138,11 +158,14 @@ def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
         raise ValueError(f"cfg: differs from the configuration of the run in {out}; "
                          f"resume with cfg=None (or the run's own configuration)")
     state = json.loads(str(read_extra(path)["deposition"]))
-    with RunWriter.reopen(out, state.pop("manifest"), background=background_frames()) as writer:
+    manifest = state.pop("manifest")
+    # the time series keeps the rows of the frames the checkpoint lists; later ones come again
+    recorder = TimeseriesRecorder(out / TIMESERIES, sim.cfg.gravity, keep=len(manifest["frames"]))
+    with RunWriter.reopen(out, manifest, background=background_frames(), frame_hook=recorder) as writer:
         deposition = _Deposition(sim.cfg, sim, writer, progress)
         deposition.restore(state)
         deposition.run()
-    return Run(out)
+    return _checked(Run(out))
 
 
 def background_frames() -> bool:
@@ -306,10 +329,10 @@ class _Deposition:
             if self.blocked_since is None:
                 self.blocked_since = sim.step_count
             if sim.step_count - self.blocked_since >= self.max_wait:
+                # deposit() raises it once the run directory is written (a loadable pile)
                 self.stopped_early = (f"disc {k} could not be released: disc {blocker} has "
-                                      f"occupied the drop point for {self.dep.max_wait} s (the pile "
-                                      f"reached h0 = {h0} m); raise deposition.drop_point")
-                warnings.warn(self.stopped_early, RuntimeWarning, stacklevel=4)
+                                      f"occupied the drop point {tuple(self.dep.drop_point)} for "
+                                      f"{self.dep.max_wait} s")
             return
         self.blocked_since = None
         sim.add_disc(position=where, radius=r)
@@ -353,6 +376,7 @@ class _Deposition:
             "kernel_mode": sim.kernel_mode,
             "frames": self.writer.frame_count,
             "stopped_early": self.stopped_early,
+            "discs_released": self.released,
             "profile": self.profile,
         }
 
