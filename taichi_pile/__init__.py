@@ -6,16 +6,23 @@ The public API (see README.md):
     cfg = tp.Config()                 # the paper's polydisperse run
     sim = tp.Simulation(cfg); sim.add_disc(...); sim.advance(1000); snap = sim.snapshot()
     run = tp.deposit(cfg, out="runs/paper"); run = tp.load_run("runs/paper")
-    tp.render(snap); tp.write_movie(run, "movies/paper.mp4")
+    tp.render(snap); tp.render(run); tp.write_movie(run, "movies/paper.mp4")
+    sim = tp.Simulation.from_run(run)  # a run's final pile, contacts kept, to go on with
 
 `import taichi_pile` never initialises Taichi (tp.init or the first Simulation does).
 """
 
+import os
 from importlib import import_module
 
-from .config import Config, ConfigError, StabilityWarning
-from .io.rundir import Run, load_run
-from .io.snapshot import Contacts, RunError, Snapshot
+# Taichi prints a banner when it is imported (below, by the renderer); a library prints nothing
+# it was not asked for (Taichi's version is in every run's manifest). A user's own setting wins.
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")
+
+from .config import Config, ConfigError, StabilityWarning  # noqa: E402
+from .io.rundir import Run, load_run  # noqa: E402
+from .io.snapshot import Contacts, RunError, Snapshot  # noqa: E402
+from .progress import install_warning_format  # noqa: E402
 
 # bound eagerly: importing the submodule `render` would otherwise shadow the function
 from .viz.render import render  # noqa: E402  (imports Taichi, does not initialise it)
@@ -40,6 +47,14 @@ __all__ = [
     "Config", "ConfigError", "StabilityWarning", "Contacts", "Run", "RunError", "Snapshot",
     "load_run", "render", *_LAZY,
 ]
+
+# the package's warnings as one line each: `taichi-pile: warning: ...` (progress.py)
+install_warning_format()
+
+
+def __dir__():
+    # the lazy names too, so that tab completion and dir(tp) show the whole API
+    return sorted(set(globals()) | set(__all__))
 
 
 def __getattr__(name):

@@ -905,6 +905,15 @@ class Simulation:
 
         return checkpoint.load(cls, path)
 
+    @classmethod
+    def from_run(cls, run, time: float | None = None, capacity: int | None = None) -> "Simulation":
+        """A new Simulation holding a run's final pile (or its frame nearest to `time` s), its
+        contact records kept, at the snapshot's time; run: a Run or a run directory.
+        capacity: room for more discs (default: the pile's). See engine/from_run.py."""
+        from .from_run import simulation_from_run
+
+        return simulation_from_run(cls, run, time=time, capacity=capacity)
+
 
 
 # The parallel kernel's blocks of discs (grid.py) on the CPU: about BLOCKS of them, for

@@ -106,7 +106,13 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     time, over the discs and under the force lines; glued (frozen) discs are FROZEN_DISC grey;
     the floor band only when snapshot.floor. A view with a reference (a DrumFrame) draws the
     snapshot (and previous) as seen in it.
+    snapshot may also be a Run (tp.load_run, tp.deposit): its final pile is drawn, and
+    colour_by="displacement" shows the displacement over the whole run (from its first frame).
     """
+    if not isinstance(snapshot, Snapshot) and hasattr(snapshot, "final"):  # a Run
+        run, snapshot = snapshot, snapshot.final
+        if colour_by == "displacement" and previous is None and len(run.snapshots):
+            previous = run.snapshots[0]
     check_colour_by(colour_by)
     check_force_network(force_network)
     ensure_init()  # no arch: a picture must not fix the arch of the process

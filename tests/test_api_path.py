@@ -1,0 +1,119 @@
+"""The README's path from Python and the command line: a run's pile back in a Simulation
+(tp.Simulation.from_run), tp.render(run), dir(tp), the drum's default centre, and the
+package's warnings and output (one line each, no Taichi banner, --quiet quiet)."""
+
+import os
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import taichi_pile as tp
+from conftest import config
+
+ROOT = Path(__file__).resolve().parent.parent
+N = 12
+
+
+@pytest.fixture(scope="module")
+def pile(tmp_path_factory):
+    cfg = config(deposition={"n_discs": N, "drop_point": [0.0, 0.3], "interval": 0.05, "jitter": 0.02,
+                             "diameters": {"min": 0.02, "max": 0.04}},
+                 output={"snapshot_every": 0.05, "movie": False})
+    return tp.deposit(cfg, out=tmp_path_factory.mktemp("api") / "pile", progress=False)
+
+
+def test_from_run_loads_the_final_pile_with_its_contacts(pile):
+    final = pile.final
+    sim = tp.Simulation.from_run(pile)
+    assert sim.n_discs == N and sim.time == final.time and sim.step_count == final.step
+    snap = sim.snapshot()
+    assert np.array_equal(snap.position, final.position) and np.array_equal(snap.radius, final.radius)
+    key = lambda c: sorted(zip(c.i.tolist(), c.j.tolist(), c.static.tolist()))  # noqa: E731
+    assert key(snap.contacts) == key(final.contacts) and len(final.contacts) >= N
+    # the settled pile stays where it is: its static springs go on loaded
+    sim.advance(2000)
+    moved = np.hypot(*(sim.snapshot().position - final.position).T).max()
+    assert moved < 1e-4 and sim.time == pytest.approx(final.time + 2000 * pile.config.dt)
+    # a frame by its time (the nearest), from the run directory's path
+    k = len(pile.snapshots) // 2
+    early = tp.Simulation.from_run(str(pile.path), time=pile.snapshots.times[k] + 0.01)
+    assert early.n_discs == pile.snapshots[k].n_discs and early.time == pytest.approx(pile.snapshots[k].time)
+
+
+def test_render_of_a_run_draws_its_final_pile(pile):
+    image = tp.render(pile, width=320)
+    assert image.shape == (180, 320, 3) and np.array_equal(image, tp.render(pile.final, width=320))
+    moved = tp.render(pile, width=320, colour_by="displacement")  # over the whole run
+    assert moved.shape == image.shape and not np.array_equal(moved, image)
+
+
+def test_dir_lists_the_whole_api():
+    names = dir(tp)
+    for name in ("Simulation", "deposit", "init", "load_run", "render", "write_movie", "export", "analysis"):
+        assert name in names and name in tp.__all__
+
+
+def test_the_drum_frame_fills_in_the_drums_default_centre():
+    from taichi_pile.viz.camera import drum_frame
+
+    cfg = tp.Config().replace(container={"kind": "drum", "radius": 0.3, "omega": 0.5},
+                              deposition={"drop_point": [0.1, 0.5]})
+    frame = drum_frame("drum", cfg)
+    assert frame.centre == (0.1, 0.5) and frame.omega == 0.5
+
+
+@pytest.mark.parametrize("changes, remedies", [
+    ({}, None),  # the paper's own parameters: known safe, silent
+    ({"material": {"mu_s": 0.8, "mu_d": 0.6}}, None),  # friction does not change C
+    ({"dt": 1.2e-5}, ["lower dt", "gamma_t"]),
+    ({"rotation": True}, ["lower dt", "gamma_t", "turn rotation off"]),
+])
+def test_the_worst_case_warning_names_only_remedies_that_apply(changes, remedies):
+    from taichi_pile.config import warn_worst_case
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rep = warn_worst_case(tp.Config().replace(**changes))
+    assert rep.c_worst > 0.3  # every case has a worst case above the limit
+    if remedies is None:
+        assert not caught
+        return
+    (w,) = caught
+    text = str(w.message)
+    assert all(r in text for r in remedies)
+    assert ("rotation" in text) == ("turn rotation off" in remedies)
+
+
+def _python(*args, timeout=300):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.pop("ENABLE_TAICHI_HEADER_PRINT", None)
+    return subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_a_warning_from_the_api_is_one_line_without_a_file():
+    code = ("import taichi_pile as tp\nfrom taichi_pile.config import warn_worst_case\n"
+            "warn_worst_case(tp.Config().replace(rotation=True))\n")
+    p = _python("-c", code)
+    assert p.returncode == 0 and p.stdout == ""
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("taichi-pile: warning: dt = 1e-05 s: the largest disc")
+    assert ".py" not in p.stderr and "[Taichi]" not in p.stderr
+
+
+def test_the_command_line_prints_no_taichi_banner_and_quiet_is_quiet(tmp_path):
+    p = _python("-m", "taichi_pile.cli", "--help")
+    assert p.returncode == 0 and "[Taichi]" not in p.stdout + p.stderr and "usage: taichi-pile" in p.stdout
+    cfg = config(deposition={"n_discs": 4, "drop_point": [0.0, 0.2], "interval": 0.05},
+                 output={"snapshot_every": 0.05, "fps": 10, "movie_dir": str(tmp_path / "movies")})
+    cfg.to_toml(tmp_path / "q.toml")
+    p = _python("-m", "taichi_pile.cli", "run", str(tmp_path / "q.toml"), "--out", str(tmp_path / "q"), "--quiet")
+    out = p.stdout + p.stderr
+    assert p.returncode == 0, out
+    assert "[Taichi]" not in out and "Starting on arch" not in out and "warning" not in out
+    assert all(line.strip() for line in out.splitlines())  # no blank lines
+    assert (tmp_path / "movies/q.mp4").exists() and "movie:" in p.stdout
