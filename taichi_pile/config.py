@@ -848,18 +848,33 @@ def check_time_step(cfg: Config) -> laws.TimeStepReport:
 def warn_worst_case(cfg: Config) -> laws.TimeStepReport:
     """Warn (not refuse) when the worst case of the size distribution could pass C = 0.30:
     the largest disc surrounded by the smallest, all contacts static. Called when a
-    Simulation is created, so that it speaks of the configuration actually run."""
+    Simulation is created, so that it speaks of the configuration actually run.
+
+    Silent where the worst case is no worse than the paper's own (dt, sizes and masses,
+    materials: C = 0.43 from 13 of the smallest static around the largest): the paper's run
+    is known to stay far below it (C = 0.17 at most; a run stops with an error above 0.30
+    anyway), so every run at its parameters, whatever its friction, is. The remedies named
+    are only those that apply to cfg."""
     rep = laws.time_step_report(cfg)
-    if rep.c_worst > C_REFUSE:
+    if rep.c_worst > C_REFUSE and rep.c_worst > _paper_worst_case() * (1 + 1e-9):
+        remedies = [f"lower dt (to {cfg.dt * C_REFUSE / rep.c_worst:.2g} s for C <= {C_REFUSE})",
+                    "lower material.gamma_t"]
+        if cfg.rotation:
+            remedies.append("turn rotation off")
         warnings.warn(
             f"dt = {cfg.dt:g} s: the largest disc surrounded by {rep.worst_contacts} of the "
             f"smallest, all contacts static, would have stability index C = {rep.c_worst:.2f} "
-            f"(> {C_REFUSE}); the run stops if a disc really gets there. Lower dt, gamma_t, "
-            f"or turn rotation off to be safe.",
+            f"(> {C_REFUSE}); the run stops if a disc really gets there. To be safe: "
+            f"{', '.join(remedies[:-1])} or {remedies[-1]}.",
             StabilityWarning,
             stacklevel=3,
         )
     return rep
+
+
+def _paper_worst_case() -> float:
+    """The worst-case stability index of the paper's configuration (Config())."""
+    return laws.time_step_report(Config()).c_worst
 
 
 # --------------------------------------------------------------------------------------------

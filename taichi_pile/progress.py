@@ -1,10 +1,18 @@
-"""A one-line progress bar on stderr for long runs (simulation, analysis, movie encoding)."""
+"""A one-line progress bar on stderr for long runs (simulation, analysis, movie encoding), and
+the one-line form of the package's warnings (`taichi-pile: warning: ...`)."""
 
+import os
 import sys
 import time
+import warnings
+
+# whether a progress bar's line is on the terminal, unfinished (a warning starts a new line)
+_bar_open = False
+_PACKAGE = os.path.dirname(os.path.abspath(__file__)) + os.sep
 
 
-def _clock(seconds: float) -> str:
+def clock(seconds: float) -> str:
+    """h:mm:ss or mm:ss; --:-- for an unknown time."""
     if seconds != seconds or seconds == float("inf"):
         return "--:--"
     seconds = int(seconds)
@@ -42,19 +50,57 @@ class ProgressBar:
         self._last = now
         frac = min(max(done / self.total, 0.0), 1.0) if self.total > 0 else 1.0
         elapsed = now - self.start
-        eta = elapsed * (1 - frac) / frac if frac > 0 else float("inf")
+        # the first percent holds the kernels' compilation: an ETA from it would be hours
+        eta = elapsed * (1 - frac) / frac if frac >= 0.02 else float("inf")
         bar = "#" * int(frac * self.width)
         if self.unit:
             rate = done / max(elapsed, 1e-9)
             extra = f"{done:.0f}/{self.total:.0f} {self.unit} {rate:5.1f} {self.unit}/s {extra}".rstrip()
         line = (f"\r{self.label} [{bar:<{self.width}}] {100 * frac:5.1f}% {extra} "
-                f"elapsed {_clock(elapsed)} ETA {_clock(eta)}")
+                f"elapsed {clock(elapsed)} ETA {clock(eta)}")
         self.stream.write(line)
         self.stream.flush()
         self._drawn = True
+        global _bar_open
+        _bar_open = True
 
     def close(self, extra: str = "") -> None:
+        global _bar_open
         if self.enabled:
             self.update(self.total, extra, force=True)
             self.stream.write("\n")
             self.stream.flush()
+            _bar_open = False
+
+
+def _raised_here() -> bool:
+    """Whether the warning being shown was raised by code of this package: the first frame
+    outside the warnings module (warnings.warn itself has none) is the one that called it."""
+    frame = sys._getframe(2)
+    while frame is not None and frame.f_code.co_filename.endswith(("warnings.py", __file__)):
+        frame = frame.f_back
+    return frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(_PACKAGE)
+
+
+def one_line(message, category=None) -> str:
+    """A warning as the package shows it: one line, no source file or line number."""
+    text = " ".join(str(message).split())
+    return ("\n" if _bar_open else "") + f"taichi-pile: warning: {text}\n"
+
+
+def install_warning_format() -> None:
+    """Show the package's warnings (those raised in taichi_pile, and StabilityWarning) as
+    `taichi-pile: warning: ...` on one line, without the source file a user cannot act on;
+    other libraries' warnings keep their own form. Installed once, by `import taichi_pile`."""
+    previous = warnings.formatwarning
+    if getattr(previous, "_taichi_pile", False):
+        return
+
+    def formatwarning(message, category, filename, lineno, line=None):
+        if category.__name__ == "StabilityWarning" or _raised_here():
+            return one_line(message, category)
+        return previous(message, category, filename, lineno, line)
+
+    formatwarning._taichi_pile = True
+    warnings.formatwarning = formatwarning
+

@@ -78,3 +78,31 @@ def test_run_refuses_to_overwrite_a_run(tiny_run, capsys, monkeypatch):
     assert main(["run", "tiny.toml", "--out", "runs/tiny", "--quiet"]) == 2
     assert "--overwrite" in capsys.readouterr().err
     assert tp.load_run(work / "runs/tiny").complete  # untouched
+
+
+def test_movies_are_named_from_their_options_and_never_overwritten(tiny_run, capsys, monkeypatch):
+    work, _ = tiny_run
+    monkeypatch.chdir(work)
+    first = (work / "movies/tiny.mp4").read_bytes()
+    argv = ["movie", "runs/tiny", "--colour-by", "displacement", "--width", "160"]
+    assert main(argv) == 0
+    assert capsys.readouterr().out.strip() == "movies/tiny_displacement.mp4"
+    assert (work / "movies/tiny.mp4").read_bytes() == first  # the run's own movie untouched
+    made = (work / "movies/tiny_displacement.mp4").stat().st_mtime_ns
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "tiny_displacement.mp4: exists" in err[0] and "--overwrite" in err[0]
+    assert (work / "movies/tiny_displacement.mp4").stat().st_mtime_ns == made
+    assert main(argv + ["--overwrite"]) == 0
+    assert main(["movie", "runs/tiny", "--events", "--force-network", "--width", "160"]) == 0
+    assert capsys.readouterr().out.strip().endswith("movies/tiny_forces_events.mp4")
+
+
+def test_every_option_of_movie_says_what_it_does():
+    from taichi_pile.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    movie = sub.choices["movie"]
+    silent = [a.option_strings or a.dest for a in movie._actions if not a.help]
+    assert not silent and len(movie._actions) > 12

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
 
@@ -51,7 +53,10 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
     if cache:
         kwargs["offline_cache"] = True
         kwargs["offline_cache_file_path"] = cache
-    ti.init(**kwargs)
+    # ti.init prints "[Taichi] Starting on arch=..." with print(): a library says nothing the
+    # user did not ask for (the arch used is returned, and recorded in every run's manifest)
+    with contextlib.redirect_stdout(io.StringIO()):
+        ti.init(**kwargs)
     used = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     used = "cpu" if used in ("x64", "arm64") else used
     if arch in ("cuda", "gpu", "vulkan", "metal") and used == "cpu":

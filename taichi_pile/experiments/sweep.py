@@ -45,6 +45,7 @@ import os
 import re
 import shutil
 import sys
+import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -268,6 +269,7 @@ def run_sweep(sweep_toml_path: str | Path, workers: int | None = None, scheduler
     from dask.distributed import as_completed
 
     errors = []
+    started = time.perf_counter()
     try:
         futures = {}
         for k, (p, s, d) in enumerate(tasks):
@@ -285,8 +287,8 @@ def run_sweep(sweep_toml_path: str | Path, workers: int | None = None, scheduler
             if progress:
                 r = rows[k]
                 print(f"  [{len(rows)}/{len(tasks)}] {Path(tasks[k][2]).name}: {r.get('status')}, "
-                      f"angle {_f(r.get('angle_left'))} / {_f(r.get('angle_right'))} deg",
-                      file=sys.stderr, flush=True)
+                      f"angle {_f(r.get('angle_left'))} / {_f(r.get('angle_right'))} deg, "
+                      f"{_eta(started, rows, tasks)}", file=sys.stderr, flush=True)
     finally:
         client.close()
         if cluster is not None:
@@ -299,6 +301,18 @@ def run_sweep(sweep_toml_path: str | Path, workers: int | None = None, scheduler
     if errors:
         raise RuntimeError(f"{len(errors)} of {len(tasks)} sweep runs failed (see {csv_path}): " + "; ".join(errors))
     return out_dir
+
+
+def _eta(started: float, rows: dict, tasks: list) -> str:
+    """Elapsed and the time left, from the mean time of the runs made so far (cached points,
+    which take no time, do not count)."""
+    from ..progress import clock
+
+    elapsed = time.perf_counter() - started
+    ran = sum(1 for r in rows.values() if r.get("status") != "cached")
+    left = len(tasks) - len(rows)
+    eta = elapsed / ran * left if ran else (0.0 if not left else float("nan"))
+    return f"elapsed {clock(elapsed)} ETA {clock(eta)}"
 
 
 def _f(v) -> str:
