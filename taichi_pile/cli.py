@@ -190,7 +190,7 @@ def cmd_report(args) -> int:
     import taichi_pile as tp
     from .viz.report import write_report
 
-    path = write_report(tp.load_run(args.run_dir), width=args.width, progress=True)
+    path = write_report(tp.load_run(args.run_dir), width=args.width, progress=True, single_file=args.single_file)
     print(path)
     return 0
 
@@ -309,9 +309,13 @@ def build_parser() -> argparse.ArgumentParser:
     _view_arguments(s)
     s.set_defaults(func=cmd_still)
 
-    rp = sub.add_parser("report", help="write RUN_DIR/report.html: movie, stills, analysis, figures, summary")
+    rp = sub.add_parser("report", help="write RUN_DIR/report.html: movie, stills, time series, analysis, "
+                                       "events, parameters, provenance")
     rp.add_argument("run_dir")
     rp.add_argument("--width", type=int, default=960, help="movie and still width in pixels")
+    rp.add_argument("--single-file", action="store_true",
+                    help="write report_single.html instead: one file with its images and the movie in it "
+                         "(base64), to send by mail")
     rp.set_defaults(func=cmd_report)
 
     a = sub.add_parser("analyze", help="measure a run: angle of repose, packing, contacts, events")

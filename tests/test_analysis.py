@@ -489,7 +489,8 @@ def test_analyze_run_json_table_and_figures(tmp_path):
     assert json.loads((tmp_path / "analysis.json").read_text()) == out["results"]
     figures = write_figures(run.final, out["results"], tmp_path)
     names = sorted(pth.name for pth in figures)
-    assert names == ["analysis_angle.png", "analysis_events.png", "analysis_forces.png", "analysis_rose.png"]
+    assert names == ["analysis_angle.png", "analysis_event_sizes.png", "analysis_events.png", "analysis_forces.png",
+                     "analysis_rose.png"]
     assert all((tmp_path / n).stat().st_size > 1000 for n in names)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["analysis.json", *names]  # no temporary left
 

@@ -7,9 +7,9 @@ import subprocess
 
 import pytest
 
-from taichi_pile.viz.report import MOVIE, write_report
+from taichi_pile.viz.report import MOVIE, POSTER, SECTIONS, write_report
 
-from test_movie import heap, write_heap_run
+from test_movie import heap
 
 
 def open_in_chromium(page):
@@ -27,7 +27,14 @@ def open_in_chromium(page):
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    run = write_heap_run(tmp_path_factory.mktemp("report") / "heap", heap(16, 5))
+    """The report of a real (tiny) deposition: manifest, summary and time series as a run writes them."""
+    import taichi_pile as tp
+    from conftest import config
+
+    cfg = config(deposition={"n_discs": 14, "drop_point": [0.0, 0.3], "interval": 0.05, "jitter": 0.02,
+                             "diameters": {"min": 0.02, "max": 0.04}},
+                 output={"snapshot_every": 0.05, "movie": False})
+    run = tp.deposit(cfg, out=tmp_path_factory.mktemp("report") / "tiny", progress=False)
     return write_report(run, width=320)
 
 
@@ -39,7 +46,87 @@ def test_report_opens_in_a_browser(report):
     assert console == []
     assert attrs.get("checked") == "true"
     assert float(attrs["video-duration"]) > 0
-    assert attrs["images-ok"] == "true" and int(attrs["images"]) >= 6
+    assert attrs["images-ok"] == "true" and int(attrs["images"]) >= 9
+    assert attrs["sections"].split() == list(SECTIONS)  # every section, in order
+
+
+def test_every_reference_of_the_page_is_a_file_beside_it(report):
+    text = report.read_text()
+    refs = set(re.findall(r'(?:src|poster|href)="([^"]+)"', text))
+    assert {MOVIE, POSTER, "report_timeseries.png", "timeseries.csv"} <= refs
+    assert all((report.parent / r).is_file() for r in refs), refs
+    assert 'poster="report_order.png"' in text  # the final pile, not the blank first frame
+
+
+def test_the_page_says_what_a_colleague_needs(report):
+    import html as html_lib
+
+    text = re.sub(r"<script>.*?</script>", "", html_lib.unescape(report.read_text()), flags=re.S)
+    assert not re.findall(r"\b(?:null|None|nan|NaN)\b", text)
+    # numbers rounded: no float written with a dozen digits
+    assert not re.search(r"\d\.\d{7,}", text)
+    # the events table names every kind, "other" too; the parameters mark the non-defaults
+    for kind in ("surface avalanche", "internal landslide", "internal rearrangement", "crater", "other"):
+        assert f"<th>{kind}</th>" in text
+    assert '<tr class="changed"><th>deposition.n_discs</th><td>14</td><td>600</td></tr>' in text
+    assert "<th>material.mu_s</th><td>0.5</td><td></td>" in text  # a default: not marked
+    provenance = text[text.index('<section id="provenance">'):]
+    for label in ("taichi-pile", "Taichi", "run started", "machine", "platform", "arch", "seed", "wall time (s)"):
+        assert f"<th>{label}</th>" in provenance, label
+    assert "<th>Taichi</th><td>1.7." in provenance and "<th>arch</th><td>cpu</td>" in provenance
+
+
+def test_the_time_series_figure_has_labelled_axes():
+    from taichi_pile.viz.figures import TIMESERIES_PANELS
+
+    labels = [label for _, label in TIMESERIES_PANELS]
+    assert "energy (J)" in labels and "length (m)" in labels and "angle of repose (deg)" in labels
+    assert len(labels) == 9
+
+
+def test_the_landed_still_shows_a_slide(tmp_path):
+    """A heap whose top row slid 2 radii to the right after landing: the landed still lights
+    those discs at the top of the scale and leaves the rest at the bottom."""
+    import numpy as np
+
+    from test_movie import R
+    from test_render import make_contacts, make_snapshot
+    from taichi_pile.io.rundir import RunWriter
+    from taichi_pile.viz.report import landed_positions
+
+    import taichi_pile as tp
+
+    pos = heap(8, 3)
+    cfg = tp.Config().replace(deposition={"n_discs": len(pos), "diameters": {"distribution": "mono", "value": 2 * R}})
+    writer = RunWriter(tmp_path / "slid", {"config": cfg.to_dict()})
+    contacts = make_contacts([(m, -1) for m in range(len(pos))], [1.0] * len(pos))
+    writer.add_frame(make_snapshot(pos, [R] * len(pos), time=0.0, contacts=contacts))
+    slid = pos.copy()
+    top = pos[:, 1] > pos[:, 1].max() - 0.1 * R
+    slid[top, 0] += 2 * R
+    final = make_snapshot(slid, [R] * len(pos), time=1.0, contacts=contacts)
+    writer.add_frame(final)
+    writer.finish(final, {"wall_time": 0.0})
+    run = tp.load_run(tmp_path / "slid")
+    moved = np.hypot(*(run.final.position - landed_positions(run)).T)
+    assert np.allclose(moved[top], 2 * R) and np.allclose(moved[~top], 0.0)
+
+
+def test_single_file_report_embeds_everything(report):
+    from taichi_pile.viz.report import write_report as write
+    import taichi_pile as tp
+
+    single = write(tp.load_run(report.parent), width=320, single_file=True)
+    assert single.name == "report_single.html"
+    text = single.read_text()
+    refs = re.findall(r'(?:src|poster)="([^"]+)"', text)
+    assert refs and all(r.startswith("data:") for r in refs)
+    assert len(text) > (report.parent / MOVIE).stat().st_size  # the movie is in it
+    copy = single.parent.parent / "alone.html"  # away from the run directory's files
+    copy.write_text(text)
+    attrs, console = open_in_chromium(copy)
+    assert console == [] and attrs["images-ok"] == "true" and float(attrs["video-duration"]) > 0
+    assert attrs["sections"].split() == list(SECTIONS)
 
 
 def test_the_browser_check_sees_broken_pages(report):

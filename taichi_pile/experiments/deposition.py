@@ -396,4 +396,7 @@ def _manifest(cfg: Config, sim) -> dict:
         "precision": runtime.precision(),
         "kernel_mode": sim.kernel_mode,
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        # where it ran, for the report's provenance (a run's speed depends on it)
+        "machine": {"host": platform.node(), "platform": platform.platform(),
+                    "processor": platform.processor() or platform.machine(), "cpus": processes.usable_cpus()},
     }

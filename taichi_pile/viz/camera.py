@@ -341,6 +341,9 @@ class View:
     inset: Inset | None = None
     events: object = None  # an EventTrack (viz.eventtrack) for colour_by="event" and events=True
     reference: DrumFrame | None = None
+    # the displacement colour bar's title: a still of the whole run (viz/report.py) measures
+    # from another reference than the frame before
+    displacement_label: str = "moved (mm/frame)"
 
     @classmethod
     def for_snapshots(cls, final: Snapshot, width: int = 1280, height: int | None = None,

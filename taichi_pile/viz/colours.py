@@ -206,7 +206,7 @@ def colour_bar(colour_by: str, view: View) -> ColourBar | None:
         return ColourBar("diameter (mm)", SIZE_LUT, _number(2000 * lo), _number(2000 * hi))
     if colour_by == "displacement":
         lo, hi = view.displacement_range
-        return ColourBar("moved (mm/frame)", DISPLACEMENT_LUT, _number(1000 * lo), _number(1000 * hi))
+        return ColourBar(view.displacement_label, DISPLACEMENT_LUT, _number(1000 * lo), _number(1000 * hi))
     return None
 
 

@@ -180,7 +180,7 @@ def save_figure(fig, path, dpi: int = 200) -> Path:
 def write_figures(snap: Snapshot, results: dict[str, Any], out: str | Path) -> list[Path]:
     """The analysis figures of one run as PNG files in `out`: analysis_rose.png,
     analysis_forces.png, analysis_angle.png and, when `results` (analyze_run's) has events,
-    analysis_events.png."""
+    analysis_events.png and analysis_event_sizes.png."""
     out = Path(out)
     final = results.get("final", results)
     ax = new_axes((5, 5), projection="polar")
@@ -196,6 +196,9 @@ def write_figures(snap: Snapshot, results: dict[str, Any], out: str | Path) -> l
         ax = new_axes((9, 3.5))
         plot_event_timeline(results["events"]["list"], ax)
         files.append(save_figure(ax, out / "analysis_events.png", dpi=120))
+        ax = new_axes((6, 4))
+        plot_event_sizes(results["events"]["list"], ax)
+        files.append(save_figure(ax, out / "analysis_event_sizes.png", dpi=120))
     return files
 
 
@@ -255,6 +258,8 @@ def plot_angle_fit(snap: Snapshot, ax, title: str | None = None) -> ReposeFit:
         ax.set_xlim(float((snap.position[pile, 0]).min()) - 3 * pad, float((snap.position[pile, 0]).max()) + 3 * pad)
         ax.set_ylim(-pad, max(fit.height, pad) * 1.15 + pad)
     ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
     if ax.get_legend_handles_labels()[0]:  # no flank could be fitted on a tiny pile
         ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title or "angle of repose")
@@ -274,6 +279,61 @@ def plot_event_timeline(events: list[dict[str, Any]], ax) -> None:
     ax.set_yticklabels([k.replace("_", " ") for k in EVENT_KINDS])
     ax.set_xlabel("time (s)")
     ax.set_title("events (marker area ~ size)")
+
+
+def plot_event_sizes(events: list[dict[str, Any]], ax) -> None:
+    """How many events of each kind had each size (discs), on log-log axes."""
+    for kind in EVENT_KINDS:
+        sizes = np.array([e["size"] for e in events if e["kind"] == kind], dtype=int)
+        if len(sizes) == 0:
+            continue
+        values, counts = np.unique(sizes, return_counts=True)
+        ax.loglog(values, counts, "o-", ms=4, lw=0.8, label=f"{kind.replace('_', ' ')} ({len(sizes)})")
+    ax.set_xlabel("event size (discs moved)")
+    ax.set_ylabel("number of events")
+    ax.set_title("event sizes")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+
+
+# the panels of the time-series figure: (columns on one axis, y label)
+TIMESERIES_PANELS = (
+    (("kinetic_energy", "potential_energy"), "energy (J)"),
+    (("height", "width"), "length (m)"),
+    (("angle_left", "angle_right"), "angle of repose (deg)"),
+    (("packing",), "packing fraction (core)"),
+    (("coordination",), "mean coordination (pile)"),
+    (("contacts",), "contacts"),
+    (("static_fraction",), "static fraction (disc-disc)"),
+    (("max_overlap_ratio",), "largest overlap / smaller radius"),
+    (("events",), "events so far"),
+)
+
+
+def plot_timeseries(ts: np.ndarray, path: str | Path, dpi: int = 110) -> Path:
+    """The run's time series (Run.timeseries) as a grid of panels against time, each with its
+    quantity and unit on the y axis; the energies on a log axis. Returns the file written."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 8.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 3, sharex=True)
+    t = ts["time"] if len(ts) else np.zeros(0)
+    for ax, (names, ylabel) in zip(axes.flat, TIMESERIES_PANELS):
+        for name in names:
+            y = np.asarray(ts[name], dtype=float)
+            ax.plot(t, y, lw=1.0, label=name.replace("_", " "))
+        if names[0] == "kinetic_energy" and len(t) and np.any(np.asarray(ts["kinetic_energy"]) > 0):
+            ax.set_yscale("log")
+        ax.set_ylabel(ylabel)
+        if len(names) > 1:
+            ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle("how the pile evolved (a point a frame)")
+    return save_figure(fig, path, dpi=dpi)
 
 
 # ---- sweeps ----------------------------------------------------------------------------------
