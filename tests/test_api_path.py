@@ -117,3 +117,23 @@ def test_the_command_line_prints_no_taichi_banner_and_quiet_is_quiet(tmp_path):
     assert "[Taichi]" not in out and "Starting on arch" not in out and "warning" not in out
     assert all(line.strip() for line in out.splitlines())  # no blank lines
     assert (tmp_path / "movies/q.mp4").exists() and "movie:" in p.stdout
+
+
+def test_deposit_overwrite_replaces_only_a_run(pile, tmp_path):
+    import shutil
+
+    out = tmp_path / "again"
+    shutil.copytree(pile.path, out)
+    cfg = pile.config.replace(deposition={"n_discs": 3})
+    with pytest.raises(tp.RunError, match=r"again: a run already exists here.*overwrite=True"):
+        tp.deposit(cfg, out=out, progress=False)
+    assert tp.load_run(out).final.n_discs == N  # untouched
+    run = tp.deposit(cfg, out=out, progress=False, overwrite=True)
+    assert run.final.n_discs == 3 and len(run.timeseries) == len(run.snapshots)
+    assert not (out / "frames" / f"{len(run.snapshots):06d}.npz").exists()  # no frame of the old run left
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "keep.txt").write_text("mine")
+    with pytest.raises(tp.RunError, match=r"notes: overwrite only replaces a run directory"):
+        tp.deposit(cfg, out=other, progress=False, overwrite=True)
+    assert (other / "keep.txt").read_text() == "mine"

@@ -81,7 +81,8 @@ class Periodic:
 
 
 def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", progress: bool = True,
-            simulation=None, resume: bool = False, start_from: str | Path | None = None) -> Run:
+            simulation=None, resume: bool = False, start_from: str | Path | None = None,
+            overwrite: bool = False) -> Run:
     """Run the deposition of cfg and return the Run written to `out`.
 
     out must not hold a run already. progress: a progress bar on stderr (simulated time, discs
@@ -94,11 +95,17 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     records) is the start of this run: cfg's discs are dropped onto it, their ids and drop
     order following the pile's (a layered deposit: fine onto coarse, one material onto
     another); the frames and the analysis of the new run show both layers.
+    overwrite: replace a run that `out` holds already (only a run directory, one with a
+    manifest.json, is removed; any other non-empty directory is refused).
     """
     from ..engine.simulation import Simulation
 
     if resume:
+        if overwrite:
+            raise RunError("overwrite: cannot be combined with resume (a resumed run goes on in its directory)")
         return _resume(cfg, Path(out), progress)
+    if overwrite:
+        _remove_run(Path(out), start_from)
     cfg = cfg if cfg is not None else Config()
     if start_from is not None:
         if simulation is not None:
@@ -140,6 +147,19 @@ def _checked(run: Run) -> Run:
             f"deposition.drop_point: {why}, so only {run.summary['discs_released']} of {dep.n_discs} discs were released (the pile in {run.path}); raise the drop point, "
             f"move it off the pile's top or release fewer discs (deposition.n_discs)")
     return run
+
+
+def _remove_run(out: Path, start_from) -> None:
+    """Make room for a new run in `out` (deposit(..., overwrite=True))."""
+    import shutil
+
+    if not out.exists() or (out.is_dir() and not any(out.iterdir())):
+        return
+    if not (out / "manifest.json").exists():
+        raise RunError(f"{out}: overwrite only replaces a run directory (this one has no manifest.json)")
+    if start_from is not None and Path(start_from).resolve() == out.resolve():
+        raise RunError(f"start_from: {start_from} is the run that overwrite would replace")
+    shutil.rmtree(out)
 
 
 def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:

@@ -53,7 +53,8 @@ class RunWriter:
                  background: bool = False, frame_hook=None):
         self.path = Path(path)
         if (self.path / "manifest.json").exists():
-            raise RunError(f"{self.path}: a run already exists here; choose another --out or remove it")
+            raise RunError(f"{self.path}: a run already exists here; write to another directory or replace it "
+                           f"(tp.deposit(..., overwrite=True); taichi-pile run --overwrite)")
         (self.path / "frames").mkdir(parents=True, exist_ok=True)
         self.manifest = dict(manifest, format=RUN_FORMAT, version=RUN_FORMAT_VERSION, complete=False, frames=[])
         self.manifest_every = manifest_every
