@@ -1,7 +1,7 @@
 """Configuration: frozen dataclasses and their validation, nothing else.
 
 This module imports no Taichi. Every value a user can set lives here, with the paper's run as
-the default (MODEL.md section 7). Validation happens when a Config is built, so a Config that
+the default (docs/MODEL.md section 7). Validation happens when a Config is built, so a Config that
 exists is a Config that can run; the one error raised names the dotted key and what is allowed.
 The physics the checks use (damping from restitution, the stability index) is in laws.py;
 reading and writing TOML is in io/toml.py; the shapes of containers are in geometry.py. The
@@ -32,7 +32,7 @@ class ConfigError(ValueError):
 
 
 class StabilityWarning(UserWarning):
-    """The time step may become unstable for some contact arrangements (MODEL.md section 6)."""
+    """The time step may become unstable for some contact arrangements (docs/MODEL.md section 6)."""
 
 
 # The names a user may choose; what each means lives with the code that implements it
@@ -114,14 +114,14 @@ def _one_of(key: str, value: Any, allowed: tuple) -> None:
 
 @dataclass(frozen=True)
 class Material:
-    """Contact law parameters (MODEL.md sections 3 and 4).
+    """Contact law parameters (docs/MODEL.md sections 3 and 4).
 
     k_n, k_t: normal and tangential stiffness (N/m). restitution: the rebound ratio a user
     measures in a binary impact, in (0, 1]; the damping gamma_n is derived from it per pair.
     mu_s, mu_d: static and dynamic friction coefficients (mu_d <= mu_s). eps: stick velocity of
     the epsilon-criterion (m/s). gamma_t: tangential damping (N s/m), or "paper" for
     2 sqrt(m k_t) with m the smaller mass of the pair. clip_normal: no attractive normal force.
-    tangential: "stick-slip" (the paper's law, MODEL.md section 4) or "coulomb-spring" (the
+    tangential: "stick-slip" (the paper's law, docs/MODEL.md section 4) or "coulomb-spring" (the
     linear history spring capped at mu_s F_n, LAMMPS gran/hooke/history; mu_d and eps unused).
     rolling: rolling resistance with rotation = true, "none", "constant" (a constant
     directional torque mu_r R_eff F_n) or "elastic-plastic" (Ai et al. 2011, a spring-dashpot
@@ -340,7 +340,7 @@ class Diameters:
 
 @dataclass(frozen=True)
 class Deposition:
-    """The paper's experiment (MODEL.md section 7).
+    """The paper's experiment (docs/MODEL.md section 7).
 
     Discs are released one by one at drop_point (x0, h0) at rest with a uniform random
     horizontal offset in [-jitter, jitter]. release = "interval": every `interval` seconds;
@@ -824,7 +824,7 @@ class Config:
 
 
 # --------------------------------------------------------------------------------------------
-# Stability of the time step (MODEL.md section 6)
+# Stability of the time step (docs/MODEL.md section 6)
 # --------------------------------------------------------------------------------------------
 
 

@@ -1,5 +1,5 @@
 """The contact physics in plain Python: the one home of every formula that the configuration's
-checks and the Taichi kernels share (MODEL.md sections 3, 4 and 6).
+checks and the Taichi kernels share (docs/MODEL.md sections 3, 4 and 6).
 
 No Taichi and nothing else of the project is imported here. The small formulas (damping from
 restitution, gamma_t, the stability rate of a contact) are branch-free arithmetic, so that the
@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-# Per-disc stability index C (MODEL.md section 6): stop (and refuse at configuration) above,
+# Per-disc stability index C (docs/MODEL.md section 6): stop (and refuse at configuration) above,
 # warn above.
 C_REFUSE = 0.30
 C_WARN = 0.15
@@ -33,17 +33,17 @@ def reduced_mass(m_i, m_j):
 
 
 def normal_damping(zeta, m_eff, k_n):
-    """gamma_n = 2 zeta sqrt(m_eff k_n) (MODEL.md section 3)."""
+    """gamma_n = 2 zeta sqrt(m_eff k_n) (docs/MODEL.md section 3)."""
     return 2.0 * zeta * (m_eff * k_n) ** 0.5
 
 
 def paper_tangential_damping(m_small, k_t):
-    """The paper's gamma_t = 2 sqrt(m k_t), m the smaller mass of the pair (MODEL.md section 4)."""
+    """The paper's gamma_t = 2 sqrt(m k_t), m the smaller mass of the pair (docs/MODEL.md section 4)."""
     return 2.0 * (m_small * k_t) ** 0.5
 
 
 def static_rate(gamma_t, gamma_n, m):
-    """One static contact's share of C_i / dt: (gamma_t + gamma_n) / m_i (MODEL.md section 6)."""
+    """One static contact's share of C_i / dt: (gamma_t + gamma_n) / m_i (docs/MODEL.md section 6)."""
     return (gamma_t + gamma_n) / m
 
 
@@ -73,7 +73,7 @@ def rolling_damping(eta_r, i_r, k_r):
     return 2.0 * eta_r * (i_r * k_r) ** 0.5
 
 
-# ---- restitution -> damping ratio (MODEL.md section 3) ----------------------------------------
+# ---- restitution -> damping ratio (docs/MODEL.md section 3) ----------------------------------------
 
 
 def rebound_unclipped(zeta: float) -> float:
@@ -130,7 +130,7 @@ def tangential_damping(material, m_small: float) -> float:
 
 
 def contact_stability_index(material, m_i: float, m_j: float | None, rotation: bool, dt: float) -> float:
-    """C of disc i from one static contact with j (m_j None: the floor), MODEL.md section 6."""
+    """C of disc i from one static contact with j (m_j None: the floor), docs/MODEL.md section 6."""
     m_small = m_i if m_j is None else min(m_i, m_j)
     m_eff = m_i if m_j is None else reduced_mass(m_i, m_j)
     g_t = tangential_damping(material, m_small)
@@ -157,7 +157,7 @@ def rolling_rate(material, m_i: float, f_n_per_weight: float = 1.0, g: float = 9
     return 0.0
 
 
-# ---- the time step against the size distribution (MODEL.md section 6) -------------------------
+# ---- the time step against the size distribution (docs/MODEL.md section 6) -------------------------
 
 
 @dataclass(frozen=True)

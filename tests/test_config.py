@@ -77,8 +77,9 @@ def test_refused_time_step_names_dt_collision_time_and_the_largest_allowed():
 
 
 def test_worst_case_of_the_size_distribution_warns():
+    # the paper's own worst case is known safe (silent: tests/test_api_path.py); a larger dt is not
     with pytest.warns(tp.StabilityWarning, match="13 of the smallest"):
-        warn_worst_case(tp.Config())
+        warn_worst_case(tp.Config().replace(dt=1.1e-5))
     rep = time_step_report(tp.Config())
     assert rep.collision_time == pytest.approx(1.5708e-3, rel=1e-4)
     assert rep.worst_contacts == 13 and rep.c_worst > 0.30 > rep.c_single

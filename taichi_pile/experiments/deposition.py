@@ -1,4 +1,4 @@
-"""The paper's experiment (MODEL.md section 7): discs dropped one by one until a pile forms.
+"""The paper's experiment (docs/MODEL.md section 7): discs dropped one by one until a pile forms.
 
 deposit() drives a Simulation from event to event, every event counted in time steps (no float
 drift), the way HOOMD's writers run on triggers: a release of the next disc, a snapshot written
@@ -360,7 +360,7 @@ class _Deposition:
         self.last_release = sim.step_count
 
     def _is_settled(self) -> bool:
-        """MODEL.md section 7: every disc at rest, none in flight (each has a contact) and the
+        """docs/MODEL.md section 7: every disc at rest, none in flight (each has a contact) and the
         kinetic energy of each below deposition.settle_energy; not a mean over the discs."""
         with self._timed("settle_checks_s"):
             return self.sim.all_at_rest(self.dep.settle_energy)
