@@ -29,22 +29,45 @@ class Packing:
 
 
 def _raster(snap: Snapshot, discs: np.ndarray, x0: float, y0: float, pixel: float, nx: int, ny: int):
-    """The (ny, nx) pixel map, True where a pixel's centre lies in one of `discs`."""
+    """The (ny, nx) pixel map, True where a pixel's centre lies in one of `discs`.
+
+    Coarse pixels (every disc's bounding box at most _BLOCK_BOX pixels a side) are tested for
+    a block of discs at once; fine ones one disc at a time (a padded block would cost more).
+    Both do the same arithmetic, so the map is the same."""
     img = np.zeros((ny, nx), dtype=bool)
+    discs = np.asarray(discs, dtype=np.int64)
+    if len(discs) == 0:
+        return img
+    px = snap.position[discs, 0].astype(float)
+    py = snap.position[discs, 1].astype(float)
+    r = snap.radius[discs].astype(float)
+    a0 = np.maximum(((px - r - x0) / pixel).astype(np.int64) - 1, 0)
+    a1 = np.minimum(((px + r - x0) / pixel).astype(np.int64) + 2, nx)
+    b0 = np.maximum(((py - r - y0) / pixel).astype(np.int64) - 1, 0)
+    b1 = np.minimum(((py + r - y0) / pixel).astype(np.int64) + 2, ny)
+    keep = (a0 < a1) & (b0 < b1)
+    px, py, r, a0, a1, b0, b1 = (v[keep] for v in (px, py, r, a0, a1, b0, b1))
     xc = x0 + pixel * (np.arange(nx) + 0.5)
     yc = y0 + pixel * (np.arange(ny) + 0.5)
-    for k in discs:
-        px, py = float(snap.position[k, 0]), float(snap.position[k, 1])
-        r = float(snap.radius[k])
-        a0 = max(int((px - r - x0) / pixel) - 1, 0)
-        a1 = min(int((px + r - x0) / pixel) + 2, nx)
-        b0 = max(int((py - r - y0) / pixel) - 1, 0)
-        b1 = min(int((py + r - y0) / pixel) + 2, ny)
-        if a0 >= a1 or b0 >= b1:
-            continue
-        inside = (xc[None, a0:a1] - px) ** 2 + (yc[b0:b1, None] - py) ** 2 <= r * r
-        img[b0:b1, a0:a1] |= inside
+    if len(r) == 0 or max(int((a1 - a0).max()), int((b1 - b0).max())) > _BLOCK_BOX:
+        for k in range(len(r)):
+            inside = (xc[None, a0[k]:a1[k]] - px[k]) ** 2 + (yc[b0[k]:b1[k], None] - py[k]) ** 2 <= r[k] * r[k]
+            img[b0[k]:b1[k], a0[k]:a1[k]] |= inside
+        return img
+    for s0 in range(0, len(r), 256):
+        sl = slice(s0, s0 + 256)
+        ia = np.minimum(a0[sl, None] + np.arange(int((a1[sl] - a0[sl]).max()))[None, :], nx - 1)
+        ib = np.minimum(b0[sl, None] + np.arange(int((b1[sl] - b0[sl]).max()))[None, :], ny - 1)
+        inside = ((xc[ia][:, None, :] - px[sl, None, None]) ** 2 + (yc[ib][:, :, None] - py[sl, None, None]) ** 2
+                  <= (r[sl] * r[sl])[:, None, None])
+        inside &= (ia < a1[sl, None])[:, None, :] & (ib < b1[sl, None])[:, :, None]  # the box's padding
+        k, row, col = np.nonzero(inside)
+        img[ib[k, row], ia[k, col]] = True
     return img
+
+
+# the largest bounding box (pixels a side) that _raster tests a block of discs at a time
+_BLOCK_BOX = 40
 
 
 def _label4(mask: np.ndarray) -> np.ndarray:
@@ -123,7 +146,9 @@ def packing(
     xc = x0 + pix * (np.arange(nx) + 0.5)
     yc = y0 + pix * (np.arange(ny) + 0.5)
     if region is None:
-        s = surface(snap, dx=pix, pile=pile)  # sampled at the pixel size, not the default
+        # sampled at the pixel size, not the default; the context's when that is the pixel
+        default_dx = 0.25 * float(r.min())
+        s = ctx.surface if ctx is not None and pix == default_dx else surface(snap, dx=pix, pile=pile)
         g = np.interp(xc, s.xs, eroded_profile(s, sd), left=-np.inf, right=-np.inf)
         core = (yc[:, None] > fd) & (yc[:, None] < g[None, :])
         gd = np.interp(p[:, 0], s.xs, eroded_profile(s, sd), left=-np.inf, right=-np.inf)

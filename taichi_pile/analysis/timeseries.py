@@ -73,9 +73,15 @@ def max_overlap_ratio(snap: Snapshot) -> float:
     return float(np.max(np.asarray(c.overlap, float) / np.minimum(r_i, r_j)))
 
 
-def row(snap: Snapshot, gravity=(0.0, -9.81), events: int = 0) -> dict[str, float]:
-    """The columns of one snapshot (events: the count so far, which needs the series)."""
-    ctx = PileContext.of(snap)
+# the packing's pixel, in smallest pile radii: coarser than the analysis' (1/10) so that a row
+# stays cheap (the fraction of a settled core differs in the fourth digit, docs/ARCHITECTURE.md)
+PACKING_PIXEL = 0.25
+
+
+def row(snap: Snapshot, gravity=(0.0, -9.81), events: int = 0, ctx: PileContext | None = None) -> dict[str, float]:
+    """The columns of one snapshot (events: the count so far, which needs the series; ctx:
+    the snapshot's PileContext if made already)."""
+    ctx = PileContext.of(snap) if ctx is None else ctx
     pile = ctx.pile
     fit = fit_angle_of_repose(snap, ctx=ctx)
     p = snap.position.astype(float)
@@ -91,7 +97,8 @@ def row(snap: Snapshot, gravity=(0.0, -9.81), events: int = 0) -> dict[str, floa
         "width": float((p[pile, 0] + r[pile]).max() - (p[pile, 0] - r[pile]).min()) if pile.any() else math.nan,
         "angle_left": fit.left.angle,
         "angle_right": fit.right.angle,
-        "packing": packing(snap, ctx=ctx, voids=False).fraction if pile.any() else math.nan,
+        "packing": packing(snap, ctx=ctx, voids=False, pixel=PACKING_PIXEL * float(r[pile].min())).fraction
+        if pile.any() else math.nan,
         "coordination": coordination(snap, ctx=ctx)["mean"],
         "contacts": len(snap.contacts),
         "static_fraction": contact_modes(snap)["static_fraction"],
@@ -143,7 +150,8 @@ class TimeseriesRecorder:
 
     def line(self, snap: Snapshot) -> str:
         """The CSV line of the next snapshot of the series (it counts its events)."""
-        return _line(row(snap, self.gravity, self._count(snap)))
+        events = self._count(snap)  # the tracker's context of snap is the row's too
+        return _line(row(snap, self.gravity, events, ctx=self._tracker.before))
 
     def __call__(self, frame_path, arrays) -> None:
         if not self._started:
