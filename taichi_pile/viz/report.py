@@ -41,7 +41,8 @@ LANDED = "report_landed.png"
 STILLS = (("report_order.png", "the final pile, coloured by drop order", {"colour_by": "order"}),
           ("report_forces.png", "its force network: line width ~ normal force",
            {"colour_by": "order", "force_network": True}),
-          (LANDED, "how far each disc moved after it landed (log scale): the slides of the whole run", None))
+          (LANDED, "how far each disc moved after it came to rest in the pile (log scale): the slides "
+                   "and the creep of the whole run", None))
 POSTER = STILLS[0][0]
 TIMESERIES_FIGURE = "report_timeseries.png"
 FIGURES = (("analysis_angle.png", "angle of repose fit"), ("analysis_rose.png", "contact orientations"),
@@ -96,6 +97,9 @@ SELF_CHECK = """
 STYLE = """
 body { font-family: sans-serif; margin: 1.5em auto; max-width: 1000px; color: #222; line-height: 1.35; }
 figure { display: inline-block; margin: 0.5em; vertical-align: top; max-width: 100%; }
+#stills figure { width: 31%; margin: 0.5% 0.8%; }
+#figures figure { width: 47%; margin: 0.5% 1%; }
+#stills img, #figures img { width: 100%; }
 figcaption { font-size: 0.9em; color: #555; }
 img, video { max-width: 100%; border: 1px solid #ccc; }
 table { border-collapse: collapse; margin: 0.5em 0; }
@@ -206,15 +210,22 @@ def _summary(run) -> dict:
 # ---- the stills ----------------------------------------------------------------------------------
 
 
+# a disc has landed once it is in the pile and slower than this (m/s): a disc that has just
+# touched the pile still rolls down its flank, which is its fall, not a slide of the pile
+LANDED_SPEED = 0.01
+
+
 def landed_positions(run) -> np.ndarray:
-    """Where each disc of the final state was in the first frame that has it in the pile (its
-    final position if it never joined the pile): the reference of `write_landed_still`."""
+    """Where each disc of the final state was in the first frame that has it in the pile and
+    slower than LANDED_SPEED (its final position if never): the reference of
+    `write_landed_still`."""
     final = run.final
     pos = final.position.astype(float).copy()
     seen = np.zeros(final.n_discs, dtype=bool)
     for snap in run.snapshots:
         n = min(snap.n_discs, final.n_discs)
-        new = pile_mask(snap)[:n] & ~seen[:n]
+        slow = np.hypot(*snap.velocity[:n].astype(float).T) < LANDED_SPEED
+        new = pile_mask(snap)[:n] & slow & ~seen[:n]
         pos[:n][new] = snap.position[:n][new]
         seen[:n] |= new
     return pos
@@ -229,7 +240,7 @@ def write_landed_still(run, path, width: int = 960) -> Path:
     moved = np.hypot(*(final.position.astype(float) - previous.position).T) if final.n_discs else np.zeros(0)
     hi = max(float(moved.max()) if len(moved) else 0.0, 1e-6)
     view = dataclasses.replace(View.for_pile(run, width), displacement_range=(hi / 1000, hi),
-                               displacement_label="moved after landing (mm, log scale)")
+                               displacement_label="moved after landing (mm, log)")
     return write_png(render(final, view=view, colour_by="displacement", previous=previous), path)
 
 
