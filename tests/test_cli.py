@@ -106,3 +106,13 @@ def test_every_option_of_movie_says_what_it_does():
     movie = sub.choices["movie"]
     silent = [a.option_strings or a.dest for a in movie._actions if not a.help]
     assert not silent and len(movie._actions) > 12
+
+
+def test_a_run_never_replaces_an_older_movie(tiny_run, capsys, monkeypatch):
+    work, _ = tiny_run
+    monkeypatch.chdir(work)
+    first = (work / "movies/tiny.mp4").read_bytes()
+    assert main(["run", "tiny.toml", "--out", "other/tiny", "--quiet"]) == 0  # the same run name
+    out = capsys.readouterr().out
+    assert "movie:         movies/tiny-2.mp4" in out
+    assert (work / "movies/tiny.mp4").read_bytes() == first and (work / "movies/tiny-2.mp4").stat().st_size > 0
