@@ -36,6 +36,7 @@ _LAZY = {
     "StabilityError": ("engine.errors", "StabilityError"),
     "CapacityError": ("engine.errors", "CapacityError"),
     "deposit": ("experiments.deposition", "deposit"),
+    "DropPointBlocked": ("experiments.deposition", "DropPointBlocked"),
     "export": ("io.export", "export"),
     "write_movie": ("viz.movie", "write_movie"),
     "write_still": ("viz.movie", "write_still"),

@@ -137,3 +137,24 @@ def test_deposit_overwrite_replaces_only_a_run(pile, tmp_path):
     with pytest.raises(tp.RunError, match=r"notes: overwrite only replaces a run directory"):
         tp.deposit(cfg, out=other, progress=False, overwrite=True)
     assert (other / "keep.txt").read_text() == "mine"
+
+
+def test_no_eta_from_the_compiling_first_percent_and_the_sweep_has_one():
+    import io
+
+    from taichi_pile.experiments.sweep import _eta
+    from taichi_pile.progress import ProgressBar
+
+    stream = io.StringIO()
+    bar = ProgressBar(100.0, label="deposition", stream=stream, interval=0.0)
+    bar.update(0.5)  # the first half percent: the kernels compiling, no ETA to trust
+    bar.update(50.0)
+    first, second = stream.getvalue().split("\r")[1:]
+    assert first.endswith("ETA --:--") and not second.endswith("ETA --:--")
+    # a sweep: 2 of 5 runs made in (about) no time so far, 1 cached: an ETA for the 2 left
+    import time
+
+    rows = {0: {"status": "ran"}, 1: {"status": "cached"}, 2: {"status": "ran"}}
+    text = _eta(time.perf_counter() - 10.0, rows, [None] * 5)
+    assert text.startswith("elapsed 00:1") and text.endswith("ETA 00:10")
+    assert _eta(time.perf_counter(), {0: {"status": "cached"}}, [None] * 2).endswith("ETA --:--")
