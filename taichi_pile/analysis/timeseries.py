@@ -92,7 +92,7 @@ def row(snap: Snapshot, gravity=(0.0, -9.81), events: int = 0, ctx: PileContext 
         "time": float(snap.time),
         "n_discs": snap.n_discs,
         "kinetic_energy": snap.kinetic_energy(),
-        "potential_energy": float(-np.sum(m * (p @ g))),
+        "potential_energy": float(-np.sum(m * (p @ g))) + 0.0,  # + 0.0: no "-0.0" for an empty world
         "height": fit.height,
         "width": float((p[pile, 0] + r[pile]).max() - (p[pile, 0] - r[pile]).min()) if pile.any() else math.nan,
         "angle_left": fit.left.angle,

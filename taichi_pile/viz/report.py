@@ -335,7 +335,10 @@ the events of the whole run and where the movie is. The inset shows the drop col
 <section id="summary"><h2>Summary</h2>
 {_table(summary_rows)}</section>
 <section id="timeseries"><h2>Time series</h2>
-<p>One point a frame, from {csv_link} in the run directory (`Run.timeseries`).</p>
+<p>One point a frame, from {csv_link} in the run directory (`Run.timeseries`). Height, width, angles,
+packing and coordination are those of the pile, the largest group of discs connected by contacts
+(docs/analysis.md): while discs land, contacts open and close and the group, and with it these
+measures, flickers from frame to frame; the settled pile's values are the analysis table's.</p>
 {figure(TIMESERIES_FIGURE, "how the pile evolved")}</section>
 <section id="analysis"><h2>Analysis of the final pile</h2>
 {_table(analysis_rows)}</section>
