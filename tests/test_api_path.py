@@ -47,8 +47,11 @@ def test_from_run_loads_the_final_pile_with_its_contacts(pile):
 def test_render_of_a_run_draws_its_final_pile(pile):
     image = tp.render(pile, width=320)
     assert image.shape == (180, 320, 3) and np.array_equal(image, tp.render(pile.final, width=320))
-    moved = tp.render(pile, width=320, colour_by="displacement")  # over the whole run
-    assert moved.shape == image.shape and not np.array_equal(moved, image)
+    moved = tp.render(pile, width=320, colour_by="displacement")  # since the frame before the final
+    frames = pile.snapshots
+    assert frames[-1].time == pile.final.time
+    assert np.array_equal(moved, tp.render(pile.final, width=320, colour_by="displacement",
+                                           previous=frames[-2]))
 
 
 def test_dir_lists_the_whole_api():

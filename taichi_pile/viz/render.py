@@ -107,12 +107,16 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     the floor band only when snapshot.floor. A view with a reference (a DrumFrame) draws the
     snapshot (and previous) as seen in it.
     snapshot may also be a Run (tp.load_run, tp.deposit): its final pile is drawn, and
-    colour_by="displacement" shows the displacement over the whole run (from its first frame).
+    colour_by="displacement" shows how far each disc moved since the frame before the final
+    state (the report's still of a whole run's slides: viz/report.py, write_landed_still).
     """
     if not isinstance(snapshot, Snapshot) and hasattr(snapshot, "final"):  # a Run
         run, snapshot = snapshot, snapshot.final
-        if colour_by == "displacement" and previous is None and len(run.snapshots):
-            previous = run.snapshots[0]
+        frames = run.snapshots
+        if colour_by == "displacement" and previous is None and len(frames):
+            # the last frame is the final state itself in a complete run: the one before it
+            last = frames[-1]
+            previous = frames[-2] if last.time == snapshot.time and len(frames) > 1 else last
     check_colour_by(colour_by)
     check_force_network(force_network)
     ensure_init()  # no arch: a picture must not fix the arch of the process
