@@ -198,9 +198,8 @@ def cmd_report(args) -> int:
 def cmd_analyze(args) -> int:
     import taichi_pile as tp
     from . import analysis
-    from .viz.figures import write_figures
-
     from .analysis.timeseries import FILE, write_timeseries
+    from .viz.figures import write_figures
 
     run = tp.load_run(args.run_dir)
     report = analysis.write_analysis(run, progress=True)

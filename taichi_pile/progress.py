@@ -50,7 +50,7 @@ class ProgressBar:
         self._last = now
         frac = min(max(done / self.total, 0.0), 1.0) if self.total > 0 else 1.0
         elapsed = now - self.start
-        # the first percent holds the kernels' compilation: an ETA from it would be hours
+        # the first two percent hold the kernels' compilation: an ETA from them would be hours
         eta = elapsed * (1 - frac) / frac if frac >= 0.02 else float("inf")
         bar = "#" * int(frac * self.width)
         if self.unit:

@@ -144,8 +144,9 @@ def _checked(run: Run) -> Run:
     if why:
         dep = run.config.deposition
         raise DropPointBlocked(
-            f"deposition.drop_point: {why}, so only {run.summary['discs_released']} of {dep.n_discs} discs were released (the pile in {run.path}); raise the drop point, "
-            f"move it off the pile's top or release fewer discs (deposition.n_discs)")
+            f"deposition.drop_point: {why}, so only {run.summary['discs_released']} of {dep.n_discs} "
+            f"discs were released (the pile in {run.path}); raise the drop point, move it off the "
+            f"pile's top or release fewer discs (deposition.n_discs)")
     return run
 
 
