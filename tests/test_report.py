@@ -76,12 +76,23 @@ def test_the_page_says_what_a_colleague_needs(report):
     assert "<th>Taichi</th><td>1.7." in provenance and "<th>arch</th><td>cpu</td>" in provenance
 
 
-def test_the_time_series_figure_has_labelled_axes():
-    from taichi_pile.viz.figures import TIMESERIES_PANELS
+def test_the_time_series_figure_has_labelled_axes(report):
+    import numpy as np
 
-    labels = [label for _, label in TIMESERIES_PANELS]
-    assert "energy (J)" in labels and "length (m)" in labels and "angle of repose (deg)" in labels
-    assert len(labels) == 9
+    import taichi_pile as tp
+    from taichi_pile.analysis.timeseries import COLUMNS
+    from taichi_pile.viz.figures import timeseries_figure
+
+    ts = tp.load_run(report.parent).timeseries
+    axes = timeseries_figure(ts).axes
+    assert len(axes) == 9
+    ylabels = [ax.get_ylabel() for ax in axes]
+    assert ylabels[:3] == ["energy (J)", "length (m)", "angle of repose (deg)"] and all(ylabels)
+    assert [ax.get_xlabel() for ax in axes[-3:]] == ["time (s)"] * 3
+    plotted = [line.get_label() for ax in axes for line in ax.get_lines()]
+    assert sorted(plotted) == sorted(label for name, _, label in COLUMNS if name != "time")  # every column, once
+    energy = axes[0].get_lines()[0]
+    assert np.array_equal(energy.get_xdata(), ts["time"]) and np.array_equal(energy.get_ydata(), ts["kinetic_energy"])
 
 
 def test_the_landed_still_shows_a_slide(tmp_path):

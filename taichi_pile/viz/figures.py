@@ -303,7 +303,7 @@ TIMESERIES_PANELS = (
     (("angle_left", "angle_right"), "angle of repose (deg)"),
     (("packing",), "packing fraction (core)"),
     (("coordination",), "mean coordination (pile)"),
-    (("contacts",), "contacts"),
+    (("n_discs", "contacts"), "discs, contacts"),
     (("static_fraction",), "static fraction (disc-disc)"),
     (("max_overlap_ratio",), "largest overlap / smaller radius"),
     (("events",), "events so far"),
@@ -313,7 +313,16 @@ TIMESERIES_PANELS = (
 def plot_timeseries(ts: np.ndarray, path: str | Path, dpi: int = 110) -> Path:
     """The run's time series (Run.timeseries) as a grid of panels against time, each with its
     quantity and unit on the y axis; the energies on a log axis. Returns the file written."""
+    return save_figure(timeseries_figure(ts), path, dpi=dpi)
+
+
+def timeseries_figure(ts: np.ndarray):
+    """The Figure of plot_timeseries."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from ..analysis.timeseries import COLUMNS
+
+    LABELS = {name: label for name, _, label in COLUMNS}  # noqa: N806 - a table
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(11, 8.5), layout="constrained")
@@ -323,7 +332,7 @@ def plot_timeseries(ts: np.ndarray, path: str | Path, dpi: int = 110) -> Path:
     for ax, (names, ylabel) in zip(axes.flat, TIMESERIES_PANELS):
         for name in names:
             y = np.asarray(ts[name], dtype=float)
-            ax.plot(t, y, lw=1.0, label=name.replace("_", " "))
+            ax.plot(t, y, lw=1.0, label=LABELS[name])
         if names[0] == "kinetic_energy" and len(t) and np.any(np.asarray(ts["kinetic_energy"]) > 0):
             ax.set_yscale("log")
         ax.set_ylabel(ylabel)
@@ -333,7 +342,7 @@ def plot_timeseries(ts: np.ndarray, path: str | Path, dpi: int = 110) -> Path:
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     fig.suptitle("how the pile evolved (a point a frame)")
-    return save_figure(fig, path, dpi=dpi)
+    return fig
 
 
 # ---- sweeps ----------------------------------------------------------------------------------
