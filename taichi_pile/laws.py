@@ -1,5 +1,5 @@
 """The contact physics in plain Python: the one home of every formula that the configuration's
-checks and the Taichi kernels share (MODEL.md sections 3, 4 and 6).
+checks and the Taichi kernels share (docs/MODEL.md sections 3, 4 and 6).
 
 No Taichi and nothing else of the project is imported here. The small formulas (damping from
 restitution, gamma_t, the stability rate of a contact) are branch-free arithmetic, so that the
@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-# Per-disc stability index C (MODEL.md section 6): stop (and refuse at configuration) above,
+# Per-disc stability index C (docs/MODEL.md section 6): stop (and refuse at configuration) above,
 # warn above.
 C_REFUSE = 0.30
 C_WARN = 0.15
@@ -38,18 +38,18 @@ def reduced_mass(m_i, m_j):
 
 
 def normal_damping(zeta, m_eff, k_n):
-    """gamma_n = 2 zeta sqrt(m_eff k_n) (MODEL.md section 3)."""
+    """gamma_n = 2 zeta sqrt(m_eff k_n) (docs/MODEL.md section 3)."""
     return 2.0 * zeta * (m_eff * k_n) ** 0.5
 
 
 def paper_tangential_damping(m_small, k_t):
-    """The paper's gamma_t = 2 sqrt(m k_t), m the smaller mass of the pair (MODEL.md section 4)."""
+    """The paper's gamma_t = 2 sqrt(m k_t), m the smaller mass of the pair (docs/MODEL.md section 4)."""
     return 2.0 * (m_small * k_t) ** 0.5
 
 
 def static_damping(gamma_t, gamma_n):
     """One static contact's damping in the stability index: C_i = dt sum(gamma_t + gamma_n) / m_i
-    (MODEL.md section 6). The engine sums it over a disc's static contacts and divides by the
+    (docs/MODEL.md section 6). The engine sums it over a disc's static contacts and divides by the
     mass once per disc."""
     return gamma_t + gamma_n
 
@@ -61,7 +61,7 @@ def rotation_damping(gamma_t):
 
 
 def static_rate(gamma_t, gamma_n, m):
-    """One static contact's share of C_i / dt: (gamma_t + gamma_n) / m_i (MODEL.md section 6)."""
+    """One static contact's share of C_i / dt: (gamma_t + gamma_n) / m_i (docs/MODEL.md section 6)."""
     return static_damping(gamma_t, gamma_n) / m
 
 
@@ -104,13 +104,13 @@ def rolling_damping(eta_r, i_r, k_r):
 
 def hooke_normal(delta_n, v_n, k_n, gamma_n, clip):
     """The linear spring-dashpot normal force F_n = k_n delta_n - gamma_n v_n (v_n > 0:
-    separating), clipped at 0 (no attraction) when `clip` (MODEL.md section 3)."""
+    separating), clipped at 0 (no attraction) when `clip` (docs/MODEL.md section 3)."""
     f_n = k_n * delta_n - gamma_n * v_n
     return max(f_n, 0.0) if clip else f_n
 
 
 def stick_slip(v_t, f_n, k_t, gamma_t, mu_s, mu_d, eps, dt, is_new, mode_old, delta_old, vt_prev):
-    """The paper's tangential law (MODEL.md section 4): a static spring-dashpot whose total force
+    """The paper's tangential law (docs/MODEL.md section 4): a static spring-dashpot whose total force
     is capped by mu_s F_cap, dynamic Coulomb friction mu_d F_cap, switched by the
     epsilon-criterion and by a sign reversal of v_t; F_cap = max(F_n, 0). Returns (F_t, mode,
     delta_t)."""
@@ -191,7 +191,7 @@ def rolling_elastic_plastic(w_rel, m_max, k_r, c_r, dt, is_new, spring_old):
     return torque, spring, slope
 
 
-# ---- restitution -> damping ratio (MODEL.md section 3) ----------------------------------------
+# ---- restitution -> damping ratio (docs/MODEL.md section 3) ----------------------------------------
 
 
 def rebound_unclipped(zeta: float) -> float:
@@ -248,7 +248,7 @@ def tangential_damping(material, m_small: float) -> float:
 
 
 def contact_stability_index(material, m_i: float, m_j: float | None, rotation: bool, dt: float) -> float:
-    """C of disc i from one static contact with j (m_j None: the floor), MODEL.md section 6."""
+    """C of disc i from one static contact with j (m_j None: the floor), docs/MODEL.md section 6."""
     m_small = m_i if m_j is None else min(m_i, m_j)
     m_eff = m_i if m_j is None else reduced_mass(m_i, m_j)
     g_t = tangential_damping(material, m_small)
@@ -275,7 +275,7 @@ def rolling_rate(material, m_i: float, f_n_per_weight: float = 1.0, g: float = 9
     return 0.0
 
 
-# ---- the time step against the size distribution (MODEL.md section 6) -------------------------
+# ---- the time step against the size distribution (docs/MODEL.md section 6) -------------------------
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The paper's experiment (MODEL.md section 7): discs dropped one by one until a pile forms.
+"""The paper's experiment (docs/MODEL.md section 7): discs dropped one by one until a pile forms.
 
 deposit() drives a Simulation from event to event, every event counted in time steps (no float
 drift), the way HOOMD's writers run on triggers: a release of the next disc, a snapshot written
@@ -13,6 +13,9 @@ as extra arrays. It is taken at an event boundary, before the events of that ste
 deposit(cfg, out=..., resume=True) goes on from it exactly: with the serial kernel a run
 killed at any moment and resumed ends with the same frames, manifest and final.npz as a run
 never interrupted. The checkpoint is removed once the run is complete.
+
+Time series: each frame's row of timeseries.csv (analysis/timeseries.py) is computed from the
+arrays handed over, by whoever writes the frame (the helper process, when there is one).
 
 Frames: the loop reads each snapshot back from the engine and hands its arrays to a helper
 process that compresses and writes the file (io/frame_writer.py; on a machine with one CPU
@@ -29,13 +32,13 @@ import math
 import platform
 import signal
 import time
-import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..analysis.timeseries import FILE as TIMESERIES, TimeseriesRecorder
 from ..config import Config
 from ..io import lock
 from ..io.rundir import Run, RunWriter
@@ -129,7 +132,8 @@ class Periodic:
 
 
 def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", progress: bool = True,
-            simulation=None, resume: bool = False, start_from: str | Path | None = None) -> Run:
+            simulation=None, resume: bool = False, start_from: str | Path | None = None,
+            overwrite: bool = False) -> Run:
     """Run the deposition of cfg and return the Run written to `out`.
 
     out must not hold a run already. progress: a progress bar on stderr (simulated time, discs
@@ -143,9 +147,13 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     order following the pile's (a layered deposit: fine onto coarse); cfg's material must be
     the old run's (the world has one disc material); the frames and the analysis of the new
     run show both layers.
+    overwrite: replace a run that `out` holds already (only a run directory, one with a
+    manifest.json, is emptied, under its lock; any other non-empty directory is refused).
     """
     out = Path(out)
     if resume:
+        if overwrite:
+            raise RunError("overwrite: cannot be combined with resume (a resumed run goes on in its directory)")
         if not out.is_dir():
             raise RunError(f"{out}: no such run directory")
         with lock.locked(out, "resume the run"):
@@ -156,7 +164,9 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     except OSError as exc:
         raise RunError(f"{out}: cannot create the run directory ({exc.strerror or exc})") from None
     try:
-        with lock.locked(out, "start a run"):  # one writer per run directory
+        with lock.locked(out, "overwrite it" if overwrite else "start a run"):  # one writer per run directory
+            if overwrite:
+                _remove_run(out, start_from)
             return _deposit(cfg, out, progress, simulation, start_from)
     finally:
         if created and out.is_dir() and not any(out.iterdir()):
@@ -192,9 +202,39 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from) -> Run:
     manifest = _manifest(cfg, sim)
     if start_from is not None:
         manifest["start_from"] = {"run": str(start_from), "discs": int(pile.n_discs)}
-    with RunWriter(out, manifest=manifest, background=background_frames()) as writer:
+    recorder = TimeseriesRecorder(Path(out) / TIMESERIES, cfg.gravity)
+    with RunWriter(out, manifest=manifest, background=background_frames(), frame_hook=recorder) as writer:
         _Deposition(cfg, sim, writer, progress).run()
-    return Run(out)
+    return _checked(Run(out))
+
+
+class DropPointBlocked(RunError):
+    """The pile (or a tower of discs) reached the drop point before every disc was released."""
+
+
+def _checked(run: Run) -> Run:
+    """The run, or DropPointBlocked when it could not release all its discs: an error, not a
+    pile (the run directory is complete all the same, so the pile it made can be looked at)."""
+    why = run.summary.get("stopped_early")
+    if why:
+        dep = run.config.deposition
+        raise DropPointBlocked(
+            f"deposition.drop_point: {why}, so only {run.summary['discs_released']} of {dep.n_discs} "
+            f"discs were released (the pile in {run.path}); raise the drop point, move it off the "
+            f"pile's top or release fewer discs (deposition.n_discs)")
+    return run
+
+
+def _remove_run(out: Path, start_from) -> None:
+    """Make room for a new run in `out` (deposit(..., overwrite=True)), whose lock the caller
+    holds: everything but the lock file goes."""
+    if not any(p.name != lock.LOCK_FILE for p in out.iterdir()):
+        return
+    if not (out / "manifest.json").exists():
+        raise RunError(f"{out}: overwrite only replaces a run directory (this one has no manifest.json)")
+    if start_from is not None and Path(start_from).resolve() == out.resolve():
+        raise RunError(f"start_from: {start_from} is the run that overwrite would replace")
+    lock.empty(out)
 
 
 def _check_same_material(cfg: Config, old: Run) -> None:
@@ -247,11 +287,13 @@ def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
     if cfg is not None and cfg != sim.cfg:
         raise ValueError(f"cfg: differs from the configuration of the run in {out}; "
                          f"resume with cfg=None (or the run's own configuration)")
-    with RunWriter.reopen(out, manifest, background=background_frames()) as writer:
+    # the time series keeps the rows of the frames the checkpoint lists; later ones come again
+    recorder = TimeseriesRecorder(out / TIMESERIES, sim.cfg.gravity, keep=len(manifest["frames"]))
+    with RunWriter.reopen(out, manifest, background=background_frames(), frame_hook=recorder) as writer:
         deposition = _Deposition(sim.cfg, sim, writer, progress)
         deposition.restore(state)
         deposition.run()
-    return Run(out)
+    return _checked(Run(out))
 
 
 def _check_listed_frames(out: Path, frames: list[dict], checkpoint: Path) -> None:
@@ -492,10 +534,10 @@ class _Deposition:
             if self.blocked_since is None:
                 self.blocked_since = sim.step_count
             if sim.step_count - self.blocked_since >= self.max_wait:
+                # deposit() raises it once the run directory is written (a loadable pile)
                 self.stopped_early = (f"disc {k} could not be released: disc {blocker} has "
-                                      f"occupied the drop point for {self.dep.max_wait} s (the pile "
-                                      f"reached h0 = {h0} m); raise deposition.drop_point")
-                warnings.warn(self.stopped_early, RuntimeWarning, stacklevel=4)
+                                      f"occupied the drop point {tuple(self.dep.drop_point)} for "
+                                      f"{self.dep.max_wait} s")
             return
         self.blocked_since = None
         sim.add_disc(position=where, radius=r)
@@ -527,7 +569,7 @@ class _Deposition:
         return False
 
     def _is_settled(self) -> bool:
-        """MODEL.md section 7: every disc at rest, none in flight (each has a contact) and the
+        """docs/MODEL.md section 7: every disc at rest, none in flight (each has a contact) and the
         kinetic energy of each below deposition.settle_energy; not a mean over the discs."""
         with self._timed("settle_checks_s"):
             return self.sim.all_at_rest(self.dep.settle_energy)
@@ -563,6 +605,7 @@ class _Deposition:
             "kernel_mode": sim.kernel_mode,
             "frames": self.writer.frame_count,
             "stopped_early": self.stopped_early,
+            "discs_released": self.released,
             "profile": self.profile,
             **self._relax_summary(),
         }
@@ -591,4 +634,7 @@ def _manifest(cfg: Config, sim) -> dict:
         "precision": runtime.precision(),
         "kernel_mode": sim.kernel_mode,
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        # where it ran, for the report's provenance (a run's speed depends on it)
+        "machine": {"host": platform.node(), "platform": platform.platform(),
+                    "processor": platform.processor() or platform.machine(), "cpus": processes.usable_cpus()},
     }

@@ -110,3 +110,17 @@ def locked(directory: str | Path, what: str = "write here") -> Iterator[None]:
         yield
     finally:
         release(directory)
+
+
+def empty(directory: str | Path) -> None:
+    """Remove everything in a run directory but its lock file, which the caller holds (an
+    overwrite: the directory stays locked throughout)."""
+    import shutil
+
+    for p in Path(directory).iterdir():
+        if p.name == LOCK_FILE:
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink()

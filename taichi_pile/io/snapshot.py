@@ -118,12 +118,7 @@ class Snapshot:
         path = Path(path)
         data = read_npz(path, "snapshot frame", digest)
         try:
-            contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
-            # frames written before walls existed have no frozen/walls/floor: the defaults
-            kw = {f.name: data[f.name] for f in fields(cls)
-                  if f.name not in ("time", "step", "contacts", "floor") and f.name in data}
-            floor = bool(data["floor"]) if "floor" in data else True
-            snap = cls(time=float(data["time"]), step=int(data["step"]), contacts=contacts, floor=floor, **kw)
+            snap = cls.from_arrays(data)
         except (KeyError, ValueError, TypeError) as exc:
             raise RunError(f"{path}: not a readable snapshot frame ({type(exc).__name__}: {exc})") from None
         snap._check_shapes(path)
@@ -145,6 +140,16 @@ class Snapshot:
                                f"{np.shape(getattr(self.contacts, f.name))}, expected ({m},))")
         if len(self.wall_active) != len(self.walls):
             raise RunError(f"{path}: not a readable snapshot frame (wall_active and walls differ in length)")
+
+    @classmethod
+    def from_arrays(cls, data) -> "Snapshot":
+        """The snapshot of a frame's arrays (`npz_arrays`, or an open .npz file), by name."""
+        contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
+        # frames written before walls existed have no frozen/walls/floor: the defaults
+        kw = {f.name: data[f.name] for f in fields(cls)
+              if f.name not in ("time", "step", "contacts", "floor") and f.name in data}
+        floor = bool(data["floor"]) if "floor" in data else True
+        return cls(time=float(data["time"]), step=int(data["step"]), contacts=contacts, floor=floor, **kw)
 
 
 def read_npz(path: Path, what: str, digest: dict[str, Any] | None = None) -> dict[str, np.ndarray]:

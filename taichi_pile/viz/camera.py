@@ -176,7 +176,8 @@ def drum_frame(reference_frame, config=None, drum=None, where: str = "the run") 
             why = "has no readable configuration" if config is None else f"has container kind {kind!r}"
             raise RenderError(f"reference_frame: 'drum' needs a drum (container.kind = \"drum\", or "
                               f"drum=((cx, cy), omega)); {where} {why}")
-        drum = (container.centre, container.omega)
+        # an unset centre is the drop point's (config.py: Container.drum_centre)
+        drum = (container.drum_centre(config.deposition.drop_point), container.omega)
     try:
         (cx, cy), omega = drum
         frame = DrumFrame((float(cx), float(cy)), float(omega))
@@ -340,6 +341,9 @@ class View:
     inset: Inset | None = None
     events: object = None  # an EventTrack (viz.eventtrack) for colour_by="event" and events=True
     reference: DrumFrame | None = None
+    # the displacement colour bar's title: a still of the whole run (viz/report.py) measures
+    # from another reference than the frame before
+    displacement_label: str = "moved (mm/frame)"
 
     @classmethod
     def for_snapshots(cls, final: Snapshot, width: int = 1280, height: int | None = None,
