@@ -9,7 +9,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 import taichi_pile as tp
 from taichi_pile.io.atomic import remove_stale_partials, temporary_next_to

@@ -3,7 +3,6 @@ carries the discs' weight within the tolerance (experiments/deposition.py)."""
 
 import json
 
-import numpy as np
 import pytest
 
 import taichi_pile as tp

@@ -18,7 +18,7 @@ import taichi as ti
 from .. import laws
 from ..config import Material
 from . import law_funcs as lawf
-from .contacts import DYNAMIC, STATIC
+from .contacts import STATIC
 from .errors import ERR_CONTACT_OVERFLOW
 
 DISC = 0

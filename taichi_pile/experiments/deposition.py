@@ -178,7 +178,8 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from) -> Run:
 
     cfg = cfg if cfg is not None else Config()
     if (out / "manifest.json").exists():  # before the kernels compile (RunWriter checks again)
-        raise RunError(f"{out}: a run already exists here; choose another --out or remove it")
+        raise RunError(f"{out}: a run already exists here; write to another directory or replace it "
+                       f"(tp.deposit(..., overwrite=True); taichi-pile run --overwrite)")
     if start_from is not None:
         if simulation is not None:
             raise RunError("simulation: cannot be given with start_from (the world holds the old pile)")

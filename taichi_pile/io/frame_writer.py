@@ -34,8 +34,6 @@ class SyncFiles:
 
     def __init__(self, hook=None):
         self.hook = hook
-
-    def __init__(self):
         self.digests: dict[str, dict] = {}  # each .npz written: its size and SHA-256, by path
 
     def write_npz(self, path: Path, arrays: dict) -> None:
