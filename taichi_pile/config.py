@@ -55,6 +55,11 @@ def _fail(key: str, message: str) -> None:
 # bytes_per_disc(numerics) bytes a disc (section Numerics), and a run may use at most
 # MAX_MEMORY of them; with the default capacities that is about 17 million discs.
 MAX_MEMORY = 32 * 2**30
+# What the engine's fixed tables hold (engine/walls.py, engine/forces.py take them from here,
+# so that a configuration the engine cannot hold is refused at validation, naming its key):
+# the walls of one world, and the distinct wall materials besides the discs' and the floor's.
+MAX_WALLS = 1024
+MAX_WALL_MATERIALS = 14
 # The smallest time step, and the farthest a disc may start from the origin (m): f64 keeps a
 # resolution of 1e-13 m there, well below a disc's step at rest.
 MIN_DT = 1e-9
@@ -522,7 +527,7 @@ class Numerics:
 
 CONTAINER_KINDS = ("none", "box", "silo", "incline", "drum")
 # The drum polygon's number of sides, at least and at most.
-DRUM_SIDES = (6, 4096)
+DRUM_SIDES = (6, MAX_WALLS)
 
 
 @dataclass(frozen=True)
@@ -669,6 +674,13 @@ class Container:
                      for a, b in geometry.drum(c, self.radius, self.segments)]
         return tuple(walls)
 
+    def glued_count(self, drop_point: tuple[float, float]) -> int:
+        """How many glued discs `glued` makes, without making them."""
+        if self.kind == "incline" and self.rough:
+            (ax, ay), (bx, by) = self.incline_segment(drop_point)
+            return int(math.hypot(bx - ax, by - ay) / self.rough_diameter + 1e-9)
+        return 0
+
     def glued(self, drop_point: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
         """The rough bed's discs: positions (G, 2), radii (G,); G = 0 unless a rough incline."""
         if self.kind == "incline" and self.rough:
@@ -799,13 +811,28 @@ class Config:
                       f"there would touch the glued disc at {tuple(positions[int(gap.argmin())])}")
 
     def _check_memory(self) -> None:
+        """The world's capacity (the discs to drop and a rough bed's glued discs) against
+        MAX_MEMORY, and its walls and wall materials against the engine's tables."""
         per_disc = self.numerics.bytes_per_disc()
-        need = self.deposition.n_discs * per_disc
+        glued = self.container.glued_count(self.deposition.drop_point)
+        need = (self.deposition.n_discs + glued) * per_disc
         if need > MAX_MEMORY:
-            _fail("deposition.n_discs",
-                  f"{self.deposition.n_discs} discs would need about {need / 2**30:.0f} GiB "
-                  f"({per_disc} bytes a disc with these numerics.max_contacts and max_neighbours); "
-                  f"at most {MAX_MEMORY // per_disc} discs fit the {MAX_MEMORY // 2**30} GiB allowed")
+            what = f"{self.deposition.n_discs} discs" + (f" and {glued} glued discs of the rough bed" if glued else "")
+            _fail("container.rough_diameter" if glued > self.deposition.n_discs else "deposition.n_discs",
+                  f"{what} would need about {need / 2**30:.0f} GiB ({per_disc} bytes a disc with these "
+                  f"numerics.max_contacts and max_neighbours); at most {MAX_MEMORY // per_disc} discs fit "
+                  f"the {MAX_MEMORY // 2**30} GiB allowed")
+        walls = self.all_walls
+        if len(walls) > MAX_WALLS:
+            key = "walls" if len(self.walls) > MAX_WALLS or self.container.kind == "none" else f"container ({self.container.kind})"
+            _fail(key, f"{len(self.walls)} walls and {len(walls) - len(self.walls)} container segments: a world "
+                       f"holds at most {MAX_WALLS} walls")
+        materials = list(dict.fromkeys(w.material.resolve(self.material) for w in walls))
+        if len(materials) > MAX_WALL_MATERIALS:
+            k = next((k for k, w in enumerate(self.walls)
+                      if materials.index(w.material.resolve(self.material)) >= MAX_WALL_MATERIALS), None)
+            _fail("container.material" if k is None else f"walls[{k}].material", f"{len(materials)} distinct wall materials: a world holds at most "
+                                          f"{MAX_WALL_MATERIALS} (walls of one material share it)")
 
     # ---- derived values ----------------------------------------------------------------
     @property
@@ -916,6 +943,16 @@ def check_time_step(cfg: Config) -> laws.TimeStepReport:
     """Refuse a dt that is unstable or unresolved for one contact (at validation)."""
     rep = laws.time_step_report(cfg)
     why = laws.time_step_problem(rep)
+    if why and cfg.rotation:
+        # a rolling resistance alone can make a contact unstable: name its key, not dt
+        for prefix, mat in (("material", cfg.material), ("floor", cfg.floor_material)):
+            r_small = cfg.deposition.diameters.smallest / 2
+            c_rolling = cfg.dt * laws.rolling_rate(mat, cfg.deposition.mass_of(r_small))
+            if c_rolling > C_REFUSE:
+                _fail(f"{prefix}.mu_r", f"{mat.mu_r!r} is refused: the {mat.rolling} rolling resistance alone gives "
+                      f"the smallest disc stability index C = {c_rolling:.3g} at dt = {cfg.dt:g} s (at most "
+                      f"{C_REFUSE}; docs/laws.md section 3): lower mu_r" +
+                      (" or eta_r" if mat.rolling == "elastic-plastic" else " or raise eps"))
     if why:
         _fail(
             "dt",

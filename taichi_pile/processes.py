@@ -27,6 +27,14 @@ def usable_cpus() -> int:
         return os.cpu_count() or 1
 
 
+def physical_memory() -> int | None:
+    """This machine's memory in bytes, or None where the OS does not say."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
 def allowed() -> bool:
     """Whether this process may start a helper: not in a daemonic process (a Dask or
     multiprocessing worker, which may not have children, and runs one to a CPU anyway)."""

@@ -16,7 +16,7 @@ a glued disc by its partners (engine/state.py: its contact mass is "infinite").
 import taichi as ti
 
 from .. import laws
-from ..config import Material
+from ..config import MAX_WALL_MATERIALS, Material
 from . import law_funcs as lawf
 from .contacts import STATIC
 from .errors import ERR_CONTACT_OVERFLOW
@@ -24,7 +24,7 @@ from .errors import ERR_CONTACT_OVERFLOW
 DISC = 0
 FLOOR = 1
 FIRST_WALL_MATERIAL = 2
-N_MATERIALS = 16  # the disc's, the floor's and up to 14 distinct wall materials
+N_MATERIALS = FIRST_WALL_MATERIAL + MAX_WALL_MATERIALS  # the disc's, the floor's and the walls
 
 # the indices of laws.TANGENTIAL_LAWS and laws.ROLLING_LAWS
 STICK_SLIP, COULOMB_SPRING = (laws.TANGENTIAL_LAWS.index(n) for n in ("stick-slip", "coulomb-spring"))

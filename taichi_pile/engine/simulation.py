@@ -68,6 +68,7 @@ class Simulation:
         self.capacity = int(capacity if capacity is not None else cfg.deposition.n_discs + len(glued[1]))
         if self.capacity < 1:
             raise ValueError(f"capacity: must be >= 1, got {capacity}")
+        _check_machine_memory(self.capacity, cfg, "capacity" if capacity is not None else "deposition.n_discs")
         if GEAR_VALUES[cfg.integrator] != 5:  # the state below holds the 5 values of gear5
             raise ValueError(f"integrator: {cfg.integrator!r} is not implemented by this engine")
         num = cfg.numerics
@@ -992,6 +993,23 @@ def _glued(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """The positions (G, 2) and radii (G,) of the configured glued discs."""
     positions, radii = cfg.glued_discs
     return np.asarray(positions, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float).reshape(-1)
+
+
+# The share of this machine's memory that a world's fields may take: the rest is the OS's,
+# Python's, numpy's read-backs and the frame writer's
+MEMORY_SHARE = 0.8
+
+
+def _check_machine_memory(capacity: int, cfg: Config, key: str) -> None:
+    """Refuse (CapacityError naming `key`) a world whose fields would not fit this machine's
+    memory, before Taichi allocates them (it would fail with its own traceback, or swap)."""
+    total = processes.physical_memory()
+    need = capacity * cfg.numerics.bytes_per_disc()
+    if total and need > MEMORY_SHARE * total:
+        raise CapacityError(f"{key}: {capacity} discs need about {need / 2**30:.1f} GiB "
+                            f"({cfg.numerics.bytes_per_disc()} bytes a disc), more than {MEMORY_SHARE:.0%} "
+                            f"of this machine's {total / 2**30:.1f} GiB; run fewer discs or lower "
+                            f"numerics.max_contacts and max_neighbours")
 
 
 def _whole_steps(steps) -> int:

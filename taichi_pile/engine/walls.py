@@ -22,11 +22,12 @@ import math
 import numpy as np
 import taichi as ti
 
+from ..config import MAX_WALLS
 from .errors import ERR_WALL_OVERFLOW
 
-# The most walls a world holds (a drum of a few hundred segments fits), and the most walls
-# near one disc at a time (a disc in a polygon's corner meets two or three).
-MAX_WALLS = 1024
+# The most walls a world holds (config.MAX_WALLS: a drum of a few hundred segments fits, and
+# the configuration refuses more), and the most walls near one disc at a time (a disc in a
+# polygon's corner meets two or three).
 WALL_SLOTS = 8
 
 
