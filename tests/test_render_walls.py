@@ -213,7 +213,9 @@ def test_drum_frame_through_movie_view_and_config():
         View.for_run(snaps, 320, reference_frame="drum")  # a list of snapshots names no drum
     with pytest.raises(RenderError, match="reference_frame"):
         View.for_run(snaps, 320, reference_frame="spinning")
-    cfg = SimpleNamespace(container=SimpleNamespace(kind="drum", centre=CENTRE, omega=OMEGA))
+    cfg = SimpleNamespace(container=SimpleNamespace(kind="drum", centre=CENTRE, omega=OMEGA,
+                                                    drum_centre=lambda drop_point: CENTRE),
+                          deposition=SimpleNamespace(drop_point=(0.0, 1.0)))
     assert drum_frame("drum", cfg) == DrumFrame(CENTRE, OMEGA)
     assert drum_frame("lab", cfg) is None
     with pytest.raises(RenderError, match="container kind 'silo'"):
