@@ -318,9 +318,7 @@ class ContactForces:
                     discs.stability_rate[row, j] = discs.stability_rate[row, j] + rate_j
                     discs.n_static[row, j] = discs.n_static[row, j] + static
                 deepest = ti.max(deepest, reach - dist)
-                r_min = ti.min(r_a, r_b)
-                if reach - dist > deepest_ratio * r_min:  # divide for a new largest ratio only
-                    deepest_ratio = (reach - dist) / r_min
+                deepest_ratio = ti.max(deepest_ratio, (reach - dist) / ti.min(r_a, r_b))
         if slot > table.max_contacts:
             errors.record(ERR_CONTACT_OVERFLOW, i, ti.cast(slot, ti.f64))
             slot = table.max_contacts
