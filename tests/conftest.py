@@ -65,3 +65,11 @@ def pooled_sim(pool, cfg=None, capacity=8):
 def config(**changes):
     """tp.Config() with nested changes, for tests."""
     return tp.Config().replace(**changes)
+
+
+def small_deposition(out, n_discs: int, drop_height: float):
+    """A small, quick deposition written to `out` (no movie): n_discs of 2-4 cm from drop_height."""
+    cfg = config(deposition={"n_discs": n_discs, "drop_point": [0.0, drop_height], "interval": 0.05,
+                             "jitter": 0.02, "diameters": {"min": 0.02, "max": 0.04}},
+                 output={"snapshot_every": 0.05, "movie": False})
+    return tp.deposit(cfg, out=out, progress=False)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import taichi_pile as tp
-from conftest import config
+from conftest import config, small_deposition
 
 ROOT = Path(__file__).resolve().parent.parent
 N = 12
@@ -20,10 +20,7 @@ N = 12
 
 @pytest.fixture(scope="module")
 def pile(tmp_path_factory):
-    cfg = config(deposition={"n_discs": N, "drop_point": [0.0, 0.3], "interval": 0.05, "jitter": 0.02,
-                             "diameters": {"min": 0.02, "max": 0.04}},
-                 output={"snapshot_every": 0.05, "movie": False})
-    return tp.deposit(cfg, out=tmp_path_factory.mktemp("api") / "pile", progress=False)
+    return small_deposition(tmp_path_factory.mktemp("api") / "pile", N, 0.3)
 
 
 def test_from_run_loads_the_final_pile_with_its_contacts(pile):

@@ -85,10 +85,7 @@ def test_a_killed_movie_takes_its_helper_along_and_its_partial_file_goes_next_ti
         assert "futex" in (Path("/proc") / str(helper) / "wchan").read_text()  # waiting for a slot
         parent.send_signal(signal.SIGKILL)
         parent.wait()
-        deadline = time.monotonic() + 10
-        while _alive(helper):
-            assert time.monotonic() < deadline, "the second renderer outlived its parent"
-            time.sleep(0.1)
+        _wait_for_end(helper, 10, "the second renderer outlived its parent")
     finally:
         if parent.poll() is None:
             parent.kill()
@@ -126,10 +123,15 @@ def test_a_helper_ends_when_its_parent_is_killed():
         assert _alive(helper)
         parent.kill()
         parent.wait()
-        deadline = time.monotonic() + 5
-        while _alive(helper):
-            assert time.monotonic() < deadline, "the helper outlived its parent"
-            time.sleep(0.1)
+        _wait_for_end(helper, 5, "the helper outlived its parent")
     finally:
         if _alive(helper):
             os.kill(helper, signal.SIGKILL)
+
+
+def _wait_for_end(pid: int, seconds: float, failure: str) -> None:
+    """Wait up to `seconds` for process pid to end; fail with `failure` if it does not."""
+    deadline = time.monotonic() + seconds
+    while _alive(pid):
+        assert time.monotonic() < deadline, failure
+        time.sleep(0.1)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import taichi_pile as tp
-from conftest import config
+from conftest import small_deposition
 from taichi_pile.analysis.timeseries import NAMES, read_lines, write_timeseries
 
 N = 20
@@ -15,10 +15,7 @@ N = 20
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    cfg = config(deposition={"n_discs": N, "drop_point": [0.0, 0.4], "interval": 0.05, "jitter": 0.02,
-                             "diameters": {"min": 0.02, "max": 0.04}},
-                 output={"snapshot_every": 0.05, "movie": False})
-    return tp.deposit(cfg, out=tmp_path_factory.mktemp("ts") / "run", progress=False)
+    return small_deposition(tmp_path_factory.mktemp("ts") / "run", N, 0.4)
 
 
 def test_a_row_a_frame_with_the_design_columns(run):
