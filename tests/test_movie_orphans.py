@@ -51,15 +51,21 @@ def _cmdline(pid: int) -> str:
         return ""
 
 
-def _alive(pid: int) -> bool:
+def _state(pid: int) -> str:
+    """The process's state letter from /proc (S: sleeping, Z: ended, not reaped); "" if gone.
+    (/proc/PID/stat is on every Linux kernel and sandbox; /proc/PID/wchan is not.)"""
     try:
-        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
     except OSError:
-        return False
+        return ""
+
+
+def _alive(pid: int) -> bool:
+    return _state(pid) not in ("", "Z")
 
 
 def test_a_killed_movie_takes_its_helper_along_and_its_partial_file_goes_next_time(tmp_path):
-    run = _synthetic_run(tmp_path / "fall")
+    run = _synthetic_run(tmp_path / "fall", n_frames=1200)  # long enough that neither renderer ends
     movie = tmp_path / "movies" / "fall.mp4"
     env = dict(os.environ, PYTHONPATH=str(ROOT), ENABLE_TAICHI_HEADER_PRINT="false")
     parent = subprocess.Popen([sys.executable, "-m", "taichi_pile.cli", "movie", str(run), "--out", str(movie),
@@ -82,7 +88,7 @@ def test_a_killed_movie_takes_its_helper_along_and_its_partial_file_goes_next_ti
         # parent is slow): killed then, nothing the helper waits on ever comes
         parent.send_signal(signal.SIGSTOP)
         time.sleep(3.0)
-        assert "futex" in (Path("/proc") / str(helper) / "wchan").read_text()  # waiting for a slot
+        assert _state(helper) == "S", "the second renderer is not waiting for a slot"
         parent.send_signal(signal.SIGKILL)
         parent.wait()
         _wait_for_end(helper, 10, "the second renderer outlived its parent")
