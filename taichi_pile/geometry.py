@@ -1,7 +1,7 @@
 """Containers built from line segments: numbers in, segments and arrays out (pure Python).
 
 A segment is ((a_x, a_y), (b_x, b_y)) in metres. The shapes here know no configuration: the
-configuration (config.py) turns them into walls with a material and a motion.
+configuration (config/containers.py) turns them into walls with a material and a motion.
 
 - box: a floor from (x - w/2, y0) to (x + w/2, y0), two side walls of height h up from its
   ends, and optionally a lid joining their tops; the segments form one chain, left top ->

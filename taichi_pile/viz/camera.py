@@ -176,7 +176,7 @@ def drum_frame(reference_frame, config=None, drum=None, where: str = "the run") 
             why = "has no readable configuration" if config is None else f"has container kind {kind!r}"
             raise RenderError(f"reference_frame: 'drum' needs a drum (container.kind = \"drum\", or "
                               f"drum=((cx, cy), omega)); {where} {why}")
-        # an unset centre is the drop point's (config.py: Container.drum_centre)
+        # an unset centre is the drop point's (config/containers.py: Container.drum_centre)
         drum = (container.drum_centre(config.deposition.drop_point), container.omega)
     try:
         (cx, cy), omega = drum

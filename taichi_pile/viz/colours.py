@@ -1,7 +1,7 @@
 """What colour everything is: the fixed colours of a frame, the colour tables, and how each
 colour mode of config.COLOUR_MODES colours the discs (and what its colour bar says).
 
-config.py owns the list of mode names (the configuration validates output.colour_by against
+config/numerics.py owns the list of mode names (the configuration validates output.colour_by against
 it); this module owns how each is drawn, and refuses to import if the two disagree.
 """
 
