@@ -107,3 +107,17 @@ def distance_to_segment(p: Point, segment: Segment) -> float:
     length2 = dx * dx + dy * dy
     t = 0.0 if length2 == 0 else min(1.0, max(0.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / length2))
     return math.hypot(p[0] - ax - t * dx, p[1] - ay - t * dy)
+
+
+def wall_x_reach(a: Point, b: Point, velocity: Point, centre: Point, omega: float,
+                 duration: float) -> tuple[float, float]:
+    """The x range a moving wall segment from a to b sweeps over `duration` seconds (inf: for
+    ever): a turning one the circle of its farther end about `centre`, a translating one its
+    ends' x, each carried along by velocity_x * duration."""
+    if omega:
+        reach = max(math.dist(a, centre), math.dist(b, centre))
+        lo, hi = centre[0] - reach, centre[0] + reach
+    else:
+        lo, hi = min(a[0], b[0]), max(a[0], b[0])
+    drift = velocity[0] * duration if velocity[0] else 0.0
+    return lo + min(drift, 0.0), hi + max(drift, 0.0)

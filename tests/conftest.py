@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 import taichi_pile as tp
-from taichi_pile.engine import grid, simulation
-from taichi_pile.engine.simulation import structure
+from taichi_pile.engine import grid, kernel_mode
+from taichi_pile.engine.kernel_mode import structure
 
 # The parallel kernel cuts the discs into blocks of at least BLOCK_MIN (1,024) discs, so that a
 # test world of a few hundred discs would be one block, and the code of the pairs across two
 # blocks would go untested. Here every block holds as few discs as 32 blocks allow: worlds
 # of up to 32 discs have full lists (a block a disc), larger ones both kinds of pairs.
-simulation.BLOCK_MIN = 1
+kernel_mode.BLOCK_MIN = 1
 # Likewise the half lists are built in regions of at least REGION_MIN discs, each packed in turn:
 # here a world of more than 32 discs has several
 grid.REGION_MIN = 1

@@ -1,6 +1,7 @@
 """What the Simulation refuses from a script, each with one error naming the argument: masses
 that make dt unstable (the configuration's own time-step check, applied to the discs given),
-step counts that are not whole numbers, a wall removed before now; and advance_time."""
+step counts that are not whole numbers, a wall removed before now or across a periodic seam;
+and advance_time."""
 
 import math
 
@@ -54,3 +55,14 @@ def test_a_wall_removed_before_now_is_refused(make_sim):
     with pytest.raises(ValueError, match=r"^wall\.remove_at: must be later than now"):
         sim.add_wall((0.0, 0.0), (1.0, 0.0), remove_at=-1.0)
     assert sim.n_walls == 0
+
+
+def test_a_wall_across_the_periodic_seam_is_refused_from_a_script_as_from_a_configuration(make_sim):
+    """Walls have no periodic image: Simulation.add_wall refuses one that reaches outside
+    [r, L - r], as the configuration refuses its own walls (config/rules.py)."""
+    sim = make_sim(config(domain={"periodic_x": 1.0}, deposition={"drop_point": [0.5, 0.6]}))
+    with pytest.raises(ValueError, match=r"^wall: reaches x from -0.5 to 0.5 m; with domain.periodic_x = 1"):
+        sim.add_wall([-0.5, 0.2], [0.5, 0.2])
+    with pytest.raises(ValueError, match=r"^wall: reaches x from 0.8 to 1.2 m"):  # turning about (1, 0.2)
+        sim.add_wall([0.8, 0.2], [0.95, 0.2], centre=(1.0, 0.2), omega=1.0)
+    assert sim.add_wall([0.2, 0.2], [0.8, 0.2]) == 0 and sim.n_walls == 1

@@ -91,7 +91,7 @@ def test_the_checkpoint_is_float64_and_names_its_format(make_sim, tmp_path):
     sim = make_sim(CFG, capacity=N_DISCS)
     _block(sim)
     with np.load(sim.save(tmp_path / "s.npz")) as data:
-        assert str(data["format"]) == "taichi-pile-checkpoint" and int(data["version"]) == 3
+        assert str(data["format"]) == "taichi-pile-checkpoint" and int(data["version"]) == 4
         assert data["discs.gear"].dtype == np.float64 and data["discs.gear"].shape == (N_DISCS, 5, 2)
         assert data["discs.gear_phi"].shape[:2] == (N_DISCS, 5)
         assert data["table.history"].dtype == np.float64 and data["table.partner"].shape[0] == 2
@@ -184,7 +184,7 @@ def test_a_killed_deposition_resumes_to_the_same_pile(tmp_path, reference):
         child.wait()
     assert not tp.load_run(out, allow_incomplete=True).complete
     with np.load(out / "checkpoint.npz") as data:  # the kill came mid-run
-        resumed_from = json.loads(str(data["python_state"]))["_steps"]
+        resumed_from = json.loads(str(data["python_state"]))["steps"]
     assert 0 < resumed_from < reference.summary["steps"]
 
     assert main(["run", "--resume", str(out), "--quiet", "--no-movie"]) == 0

@@ -516,7 +516,7 @@ def test_the_phase_profile_steps_as_advance_does(make_sim, mode):
             sim.advance(100)
             if profiled:
                 p = sim.profile(99)
-                assert p["steps"] == 99 and list(p["seconds"]) == [name for name, _ in sim.step_phases()]
+                assert p["steps"] == 99 and list(p["seconds"]) == [name for name, _ in sim.stepper.step_phases()]
                 assert list(p["seconds"]) == ({"serial": ["predict", "rebuild", "forces", "correct"],
                                                "parallel": ["rebuild", "forces", "correct+predict"]}[mode])
             else:

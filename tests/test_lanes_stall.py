@@ -17,7 +17,7 @@ SCRIPT = textwrap.dedent("""
     sim.add_discs(np.c_[(k % 40) * 0.06, 0.03 + (k // 40) * 0.06], np.full(n, 0.02))
     sim.lanes.spin_limit[None] = 100_000  # a few ms of spinning instead of a minute
     sim.lane_threads = 2
-    sim._lanes_can_pair = lambda: True  # as on a machine with two CPUs for the lanes
+    sim.stepper._lanes_can_pair = lambda: True  # as on a machine with two CPUs for the lanes
     try:
         sim.advance(50)
     except tp.SimulationError as e:

@@ -5,7 +5,6 @@ sections are valid by themselves, and raises ConfigError naming the key to chang
 
 from __future__ import annotations
 
-import math
 import warnings
 from typing import TYPE_CHECKING
 
@@ -50,13 +49,7 @@ def check_walls_in_period(cfg: Config) -> None:
     n_own = len(cfg.walls)
     for w, wall in enumerate(cfg.all_walls):
         key = f"walls[{w}]" if w < n_own else "container"
-        if wall.omega:  # it turns about its centre: it sweeps the circle of its farther end
-            reach = max(math.dist(wall.a, wall.centre), math.dist(wall.b, wall.centre))
-            lo, hi = wall.centre[0] - reach, wall.centre[0] + reach
-        else:
-            lo, hi = min(wall.a[0], wall.b[0]), max(wall.a[0], wall.b[0])
-        drift = wall.velocity[0] * wall.remove_at if wall.velocity[0] else 0.0  # inf: for ever
-        lo, hi = lo + min(drift, 0.0), hi + max(drift, 0.0)
+        lo, hi = geometry.wall_x_reach(wall.a, wall.b, wall.velocity, wall.centre, wall.omega, wall.remove_at)
         if lo < r or hi > length - r:
             what = f"walls[{w}]" if w < n_own else f"the {cfg.container.kind}'s wall {w - n_own}"
             fail(key, f"{what} reaches x from {lo:g} to {hi:g} m; with domain.periodic_x = "

@@ -11,9 +11,9 @@ warning was given), the configuration as TOML text, the capacity and the kernel 
 Restoring all of it makes the continuation bit-identical to a run that was never saved.
 
 File layout (numpy .npz, written atomically): "format" = "taichi-pile-checkpoint",
-"version" = 3 (since the force sums have a row per lane of the serial kernel), "config_toml",
+"version" = 4 (since the step's own fields are the stepper's), "config_toml",
 "capacity", "structure" (JSON), "python_state" (JSON), and one array per field named
-"<part>.<attribute>", e.g. "discs.gear", "table.history", "sim._max_c".
+"<part>.<attribute>", e.g. "discs.gear", "table.history", "stepper.max_c".
 Extra arrays (e.g. a deposition's own state) may be stored next to them under names that
 begin with "extra.".
 
@@ -40,10 +40,11 @@ from ..io.snapshot import RunError, read_npz
 
 FORMAT = "taichi-pile-checkpoint"
 # 1: records and lists in fixed slots a disc; 2: packed (contacts.py, grid.py); 3: the force
-# sums a row per lane and the lanes' split (lanes.py)
-VERSION = 3
-# the Simulation's state that lives in Python attributes, not in fields
-PYTHON_STATE = ("_steps", "_warned_c")
+# sums a row per lane and the lanes' split (lanes.py); 4: the step's fields (dt, gravity, the
+# clock, the largest stability index) under "stepper.", the queries' scratch under "queries."
+VERSION = 4
+# the stepper's state that lives in Python attributes, not in fields
+PYTHON_STATE = ("steps", "warned_c")
 EXTRA = "extra."
 
 
@@ -53,7 +54,7 @@ class CheckpointError(RunError):
 
 def _parts(sim) -> dict[str, Any]:
     """The objects whose Taichi fields make up a Simulation's state, by the prefix of their names."""
-    return {"sim": sim, "discs": sim.discs, "grid": sim.grid, "table": sim.table,
+    return {"stepper": sim.stepper, "queries": sim.queries, "discs": sim.discs, "grid": sim.grid, "table": sim.table,
             "materials": sim.materials, "forces": sim.forces, "errors": sim.errors, "walls": sim.walls,
             "lanes": sim.lanes}
 
@@ -84,8 +85,8 @@ def save(sim, path: str | Path, extra: dict[str, np.ndarray] | None = None) -> P
         "version": np.int64(VERSION),
         "config_toml": np.str_(sim.cfg.to_toml()),
         "capacity": np.int64(sim.capacity),
-        "structure": np.str_(json.dumps(sim._structure)),
-        "python_state": np.str_(json.dumps({k: getattr(sim, k) for k in PYTHON_STATE})),
+        "structure": np.str_(json.dumps(sim.kernel_structure)),
+        "python_state": np.str_(json.dumps({k: getattr(sim.stepper, k) for k in PYTHON_STATE})),
         **state_arrays(sim),
     }
     for name, value in (extra or {}).items():
@@ -140,8 +141,8 @@ def load(cls, path: str | Path):
     sim = cls(cfg, capacity=capacity)
     restore(sim, arrays, path)
     for key in PYTHON_STATE:
-        setattr(sim, key, python_state[key])
-    if saved_structure.get("kernel_mode") != sim._structure["kernel_mode"]:
+        setattr(sim.stepper, key, python_state[key])
+    if saved_structure.get("kernel_mode") != sim.kernel_structure["kernel_mode"]:
         sim.grid.rebuild_requested[None] = 1  # the other mode keeps other neighbour lists
     return sim
 

@@ -46,6 +46,5 @@ def simulation_from_run(cls, run, time: float | None = None, capacity: int | Non
                   omegas=snap.omega if cfg.rotation else None, angles=snap.angle, frozen=snap.frozen)
     sim.restore_contacts(snap.contacts)
     # the world's clock at the snapshot's step, so that walls move on from where they were
-    sim._steps = int(snap.step)
-    sim._clock[None] = int(snap.step)
+    sim.stepper.set_step(int(snap.step))
     return sim

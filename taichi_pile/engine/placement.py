@@ -92,7 +92,7 @@ class DiscPlacement:
 
     def __init__(self, capacity: int, discs, grid, walls, table, forces, params, rotation: bool):
         self.discs, self.grid, self.walls, self.table, self.forces = discs, grid, walls, table, forces
-        self.params = params  # the Simulation: its _dt and _gravity fields
+        self.params = params  # the Stepper: its dt and gravity fields
         self.rotation = rotation
         self.force = ti.Vector.field(2, ti.f64, shape=capacity)  # initial contact force
         self.torque = ti.field(ti.f64, shape=capacity)
@@ -104,7 +104,7 @@ class DiscPlacement:
         self._kernel_store(start, a["positions"], a["velocities"], a["radii"], a["masses"],
                            a["angles"], a["omegas"], a["frozen"])
         self.discs.count = start + len(a["radii"])  # with d.n, set by _kernel_store
-        self._kernel_initial_forces(start, a["velocities"], a["omegas"], self.params._kernel_walls())
+        self._kernel_initial_forces(start, a["velocities"], a["omegas"], self.params.kernel_walls())
         ratio = float(self.deepest[None])
         if ratio > DEEP_OVERLAP:
             disc = int(self.discs.id_of[self.deepest_disc[None]])  # the kernels name a slot (order.py)
@@ -117,7 +117,7 @@ class DiscPlacement:
     def _kernel_store(self, start: ti.i32, pos: ti.types.ndarray(), vel: ti.types.ndarray(),
                       radius: ti.types.ndarray(), mass: ti.types.ndarray(), phi: ti.types.ndarray(),
                       omega: ti.types.ndarray(), frozen: ti.types.ndarray()):
-        dt = self.params._dt[None]
+        dt = self.params.dt[None]
         d = self.discs
         count = pos.shape[0]
         for k in range(count):
@@ -143,11 +143,11 @@ class DiscPlacement:
     @ti.kernel
     def _kernel_initial_forces(self, start: ti.i32, vel: ti.types.ndarray(), omega: ti.types.ndarray(),
                                walls: ti.template()):
-        dt = self.params._dt[None]
+        dt = self.params.dt[None]
         d = self.discs
         n = d.n[None]
         self.grid.rebuild_requested[None] = 1
-        self.params._phase_build(n, walls, True)  # (the build is requested: `two` does not matter)
+        self.params.phase_build(n, walls, True)  # (the build is requested: `two` does not matter)
         self.deepest[None] = 0.0
         for i in range(start, n):  # the floor first, then the walls, as in a force evaluation
             k = i - start
@@ -195,7 +195,7 @@ class DiscPlacement:
                         self.force[b] += fc
                         self.torque[b] += tc
                         self._note_overlap(b, (reach - dist) / ti.min(d.radius[a], d.radius[b]))
-        g = self.params._gravity[None]
+        g = self.params.gravity[None]
         for i in range(start, n):
             if d.frozen[i]:
                 continue
