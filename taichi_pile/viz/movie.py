@@ -12,13 +12,21 @@ gets the same frames in the same order either way.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import errno
 import math
+import os
+import re
+import signal
+import subprocess
+import threading
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 
-from ..io.atomic import publish, temporary_next_to
+from ..io.atomic import WRITE_ERRNOS, publish, temporary_next_to
 from ..io.rundir import Run
 from ..progress import ProgressBar
 from .camera import MovieError, View
@@ -67,21 +75,89 @@ def _check_width(width) -> int:
 # --------------------------------------------------------------------------------------------
 
 
-def _writer(tmp: Path, width: int, height: int, fps: float, quality: float):
-    import imageio_ffmpeg
+class _Encoder:
+    """ffmpeg (imageio-ffmpeg's own binary) reading raw RGB frames on its stdin and writing
+    `tmp`. Its messages are kept, not shown: a failure (a full disk, a quota, ffmpeg killed)
+    is raised as one MovieError naming the movie and the cause. ffmpeg runs in a process group
+    of its own, so that Ctrl-C reaches only this process, which then stops it."""
 
-    if tmp.suffix.lower() == ".gif":
-        palette = ("split[a][b];[a]palettegen=stats_mode=single:reserve_transparent=0[p];"
-                   "[b][p]paletteuse=new=1:dither=bayer:bayer_scale=3")
-        gen = imageio_ffmpeg.write_frames(
-            str(tmp), (width, height), fps=fps, codec="gif", pix_fmt_out="pal8", quality=None,
-            macro_block_size=1, output_params=["-filter_complex", palette, "-f", "gif"])
-    else:
-        gen = imageio_ffmpeg.write_frames(
-            str(tmp), (width, height), fps=fps, codec="libx264", quality=quality, macro_block_size=2,
-            output_params=["-preset", H264_PRESET, "-movflags", "+faststart", "-f", "mp4"])
-    gen.send(None)  # start ffmpeg
-    return gen
+    def __init__(self, tmp: Path, path: Path, width: int, height: int, fps: float, quality: float):
+        import imageio_ffmpeg
+
+        self.path = path
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-f", "rawvideo", "-vcodec", "rawvideo",
+               "-s", f"{width}x{height}", "-pix_fmt", "rgb24",
+               "-r", str(Fraction(fps).limit_denominator()), "-i", "-", "-an"]
+        if tmp.suffix.lower() == ".gif":
+            palette = ("split[a][b];[a]palettegen=stats_mode=single:reserve_transparent=0[p];"
+                       "[b][p]paletteuse=new=1:dither=bayer:bayer_scale=3")
+            cmd += ["-vcodec", "gif", "-pix_fmt", "pal8", "-filter_complex", palette, "-f", "gif"]
+        else:
+            crf = int((1 - quality / 10) * 51)  # quality 1..10 as imageio-ffmpeg maps it
+            cmd += ["-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", str(crf)]
+            if width % 2 or height % 2:  # H.264's 4:2:0 needs even sides
+                cmd += ["-vf", f"scale={width + width % 2}:{height + height % 2}"]
+            cmd += ["-preset", H264_PRESET, "-movflags", "+faststart", "-f", "mp4"]
+        cmd += ["-v", "error", str(tmp)]
+        self._messages: collections.deque[str] = collections.deque(maxlen=40)
+        try:
+            self._process = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                             stderr=subprocess.PIPE, preexec_fn=os.setpgrp)
+        except OSError as exc:
+            raise MovieError(f"path: cannot write {path}: ffmpeg did not start ({exc.strerror or exc})") from None
+        self._reader = threading.Thread(target=self._read_messages, daemon=True)
+        self._reader.start()
+
+    def _read_messages(self) -> None:
+        for line in iter(self._process.stderr.readline, b""):
+            self._messages.append(line.decode(errors="replace").strip())
+
+    def send(self, img: np.ndarray) -> None:
+        try:
+            self._process.stdin.write(np.ascontiguousarray(img, dtype=np.uint8))
+        except OSError:  # ffmpeg has ended (a broken pipe): say why
+            raise self._failure() from None
+
+    def close(self) -> None:
+        """Let ffmpeg finish the file; raise a MovieError when it could not."""
+        try:
+            self._process.stdin.close()
+        except OSError:
+            pass
+        self._process.wait()
+        self._reader.join(5.0)
+        if self._process.returncode != 0:
+            raise self._failure()
+
+    def kill(self) -> None:
+        """Stop ffmpeg at once (on the way out of an error or an interruption)."""
+        if self._process.poll() is None:
+            self._process.kill()
+        try:
+            self._process.stdin.close()
+        except OSError:
+            pass
+        self._process.wait()
+
+    def _failure(self) -> MovieError:
+        self._process.wait()
+        self._reader.join(5.0)
+        return MovieError(f"path: cannot write {self.path}: {self.cause()}")
+
+    def cause(self) -> str:
+        """Why ffmpeg failed, in a few words: the system's error when its messages name one
+        (no space left on device, a quota, a file too large...), else its last message."""
+        text = "\n".join(self._messages)
+        for code in WRITE_ERRNOS + (errno.EACCES,):
+            reason = os.strerror(code)
+            if reason in text:
+                return reason[0].lower() + reason[1:]
+        rc = self._process.returncode
+        if rc is not None and rc < 0:
+            return f"ffmpeg was killed by signal {signal.Signals(-rc).name}"
+        last = next((m for m in reversed(self._messages) if m), "")
+        last = re.sub(r"^\[[^]]*\]\s*", "", last)  # "[out#0/mp4 @ 0x...] " off
+        return f"ffmpeg failed ({last})" if last else f"ffmpeg ended with exit status {rc}"
 
 
 def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network=False, width=1280,
@@ -137,7 +213,7 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
     tmp = temporary_next_to(path, MovieError)
     gen = None
     try:
-        gen = _writer(tmp, scene.width, scene.height, float(fps), float(min(quality, 10)))
+        gen = _Encoder(tmp, path, scene.width, scene.height, float(fps), float(min(quality, 10)))
         bar = ProgressBar(len(times), f"movie {path.name}", enabled=progress, unit="frames")
         kw = dict(colour_by=colour_by, force_network=force_network, force_colour=force_colour, events=events)
         frames = movie_frames(scene, times, kw, processes)
@@ -154,13 +230,10 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
             raise MovieError(f"path: ffmpeg wrote nothing to {path}")
         publish(tmp, path)
     except OSError as exc:
-        raise MovieError(f"path: writing {path} failed ({exc})") from None
+        raise MovieError(_cannot_write(path, exc)) from None
     finally:
         if gen is not None:
-            try:
-                gen.close()
-            except Exception:
-                pass
+            gen.kill()
         if tmp.exists():
             tmp.unlink()
     return path
@@ -248,17 +321,27 @@ def _check_time_in(time: float, times: np.ndarray, what) -> None:
 
 
 def write_png(img: np.ndarray, path) -> Path:
-    """Write an (H, W, 3) uint8 image as PNG atomically (temporary file, then rename)."""
+    """Write an (H, W, 3) uint8 image as PNG atomically (encoded in memory, written to a
+    temporary file, then renamed); a file that cannot be written raises a MovieError naming it."""
     import imageio.v3 as iio
 
     path = _check_path(path, STILL_FORMATS)
+    data = iio.imwrite("<bytes>", np.asarray(img), extension=".png")
     tmp = temporary_next_to(path, MovieError)
     try:
-        iio.imwrite(tmp, np.asarray(img), extension=".png")
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
         publish(tmp, path)
     except OSError as exc:
-        raise MovieError(f"path: writing {path} failed ({exc})") from None
+        raise MovieError(_cannot_write(path, exc)) from None
     finally:
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def _cannot_write(path: Path, exc: OSError) -> str:
+    reason = exc.strerror or str(exc)
+    return f"path: cannot write {path}: {reason[:1].lower() + reason[1:]}"
