@@ -3,12 +3,25 @@ into place, so an interrupted writer never leaves a half-written file under the 
 
 from __future__ import annotations
 
+import errno
 import glob
 import json
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
+
+
+# the errors of a file system that cannot take a file: full, over a quota, a file over the size
+# limit, read-only, failing. write_atomic raises them as a RunError naming the file.
+WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO)
+
+
+def write_failure(path: str | Path, exc: OSError) -> str:
+    """The words for a file that could not be written: its path and the system's reason,
+    e.g. "runs/x/analysis.json: cannot be written (no space left on device)"."""
+    reason = exc.strerror or str(exc)
+    return f"{path}: cannot be written ({reason[:1].lower() + reason[1:]})"
 
 
 def publish(tmp: str | Path, path: str | Path) -> None:
@@ -64,18 +77,31 @@ def remove_stale_partials(path: Path) -> list[Path]:
 
 
 def write_atomic(path: Path, write, binary: bool) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
+    """Write `path` whole or not at all: write(fh) into a temporary file next to it, fsync,
+    rename. A file system that cannot take it (WRITE_ERRNOS: a full disk...) raises a RunError
+    naming `path`; the temporary file is removed on every way out."""
+    from .snapshot import RunError  # (snapshot.py imports this module)
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
+    except OSError as exc:
+        if exc.errno in WRITE_ERRNOS:
+            raise RunError(write_failure(path, exc)) from None
+        raise
     try:
         with os.fdopen(fd, "wb" if binary else "w") as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         publish(tmp, path)
-    except BaseException:
+    except OSError as exc:
+        if exc.errno in WRITE_ERRNOS:
+            raise RunError(write_failure(path, exc)) from None
+        raise
+    finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-        raise
 
 
 def write_text_atomic(path: Path, text: str) -> None:

@@ -42,7 +42,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from ..progress import ProgressBar
-from .atomic import publish, temporary_next_to, write_atomic, write_text_atomic
+from .atomic import WRITE_ERRNOS, publish, temporary_next_to, write_atomic, write_failure, write_text_atomic
 from .rundir import Run, load_run
 from .snapshot import RunError, Snapshot
 
@@ -270,10 +270,13 @@ def _write_with(path: Path, writer: Callable[[Path], None]) -> None:
     try:
         writer(tmp)
         publish(tmp, path)
-    except BaseException:
+    except OSError as exc:
+        if exc.errno in WRITE_ERRNOS:  # a full disk...: the file named, nothing partial left
+            raise RunError(write_failure(path, exc)) from None
+        raise
+    finally:
         if tmp.exists():
             os.unlink(tmp)
-        raise
 
 
 def write_vtk_series(snaps: Iterable[Snapshot], path: str | Path) -> None:

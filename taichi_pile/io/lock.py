@@ -74,8 +74,17 @@ def acquire(directory: str | Path, what: str = "write here") -> None:
         if same:
             break
         os.close(fd)  # the holder removed the file after we opened it: lock the new one
-    os.ftruncate(fd, 0)
-    os.write(fd, f"{os.getpid()}\n".encode())
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+    except OSError as exc:  # a full disk: not even the PID fits; the lock file goes again
+        try:
+            os.unlink(path)  # still locked by this process: no other holds this file
+        except OSError:
+            pass
+        os.close(fd)
+        raise RunError(f"{directory}: cannot write into the run directory "
+                       f"({exc.strerror or exc}); cannot {what}") from None
     _HELD[key] = [fd, 1]
 
 

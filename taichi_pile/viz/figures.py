@@ -18,7 +18,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..analysis import EVENT_KINDS, ReposeFit, aggregate, fit_angle_of_repose
-from ..io.atomic import publish, temporary_next_to
+from ..io.atomic import publish, temporary_next_to, write_failure
 from ..io.snapshot import Snapshot
 
 FIGURE_FORMATS = (".png", ".pdf", ".svg")
@@ -168,6 +168,8 @@ def save_figure(fig, path, dpi: int = 200) -> Path:
     try:
         fig.savefig(tmp, dpi=dpi, format=ext[1:])
         publish(tmp, path)
+    except OSError as exc:  # a full disk...: the figure's file named, nothing partial left
+        raise PlotError(write_failure(path, exc)) from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

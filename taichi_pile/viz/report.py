@@ -276,10 +276,13 @@ def write_report(run, width: int = 960, progress: bool = False, single_file: boo
     out = Path(run.path)
     bar = ProgressBar(5, f"report {out.name}", enabled=progress, unit="parts")
     path = out / "analysis.json"
-    try:
-        results = json.loads(path.read_text()) if path.exists() else write_analysis(run)["results"]
-    except (OSError, ValueError) as exc:
-        raise RenderError(f"{path}: cannot read it ({exc}); delete it to analyse again") from None
+    if path.exists():
+        try:
+            results = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise RenderError(f"{path}: cannot read it ({exc}); delete it to analyse again") from None
+    else:  # its own errors (a file that cannot be written, a pile that cannot be measured) as they are
+        results = write_analysis(run)["results"]
     if not isinstance(results, dict) or "events" not in results:
         results = write_analysis(run)["results"]
     if not (out / TIMESERIES).exists():
