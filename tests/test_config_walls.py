@@ -3,6 +3,7 @@ them, one error naming the key for bad geometry, the time-step check over wall m
 the shapes of taichi_pile/geometry.py measured (lengths, gaps, radii, angles to 1e-12)."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -324,6 +325,46 @@ def test_walls_that_cross_or_leave_the_periodic_x_are_refused(changes, key, word
     with pytest.raises(tp.ConfigError, match=rf"^{key}: .*periodic_x") as info:
         _cfg(**changes)
     assert "\n" not in str(info.value), words
+
+
+PERIODIC_CONTAINERS = {  # each kind of container, at the drop point's x unless it sets its own
+    "box": {"kind": "box", "width": 0.8, "height": 0.6},
+    "box_with_lid": {"kind": "box", "width": 0.8, "height": 1.0, "lid": True},
+    "silo": {"kind": "silo", "bottom": 0.2, "width": 0.8, "height": 0.8, "orifice": 0.1, "open_at": 1.0},
+    "incline": {"kind": "incline", "length": 1.0, "angle": 20.0, "rough": True},
+    "drum": {"kind": "drum", "radius": 0.3, "centre": [0.0, 0.6], "omega": 1.0},
+}
+
+
+@pytest.mark.parametrize("kind", sorted(PERIODIC_CONTAINERS))
+def test_every_container_kind_across_x_0_of_a_periodic_x_is_refused_and_inside_accepted(kind):
+    """Each kind of container, its walls across x = 0 (the drop point at x = 0): refused, naming
+    container; moved to the middle of [0, L): accepted, with all its walls inside."""
+    floor = kind != "drum"
+    container = dict(PERIODIC_CONTAINERS[kind])
+    with pytest.raises(tp.ConfigError, match=r"^container: the .*'s wall \d+ reaches x from .*periodic_x = 2") as info:
+        _cfg(domain={"periodic_x": 2.0, "floor": floor}, deposition={"drop_point": [0.0, 0.6]}, container=container)
+    assert "\n" not in str(info.value)
+    if kind == "drum":
+        container["centre"] = [1.0, 0.6]
+    c = _cfg(domain={"periodic_x": 2.0, "floor": floor}, deposition={"drop_point": [1.0, 0.6]}, container=container)
+    xs = np.array([[w.a[0], w.b[0]] for w in c.all_walls])
+    assert len(xs) and xs.min() > 0 and xs.max() < 2.0
+
+
+def test_the_issues_drum_in_a_periodic_x_is_one_line_and_writes_nothing(tmp_path, capsys):
+    """The issue's command: before, exit 0 and 17 of 20 discs fallen through the drum's half at x < 0."""
+    from taichi_pile.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "--set", "deposition.n_discs=30", "deposition.drop_point=[0,0.6]", "deposition.jitter=0.005",
+                 "output.movie=false", "domain.periodic_x=1.0", "container.kind=drum", "container.radius=0.3",
+                 "domain.floor=false", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.startswith("taichi-pile: error:")]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert re.match(r"taichi-pile: error: container: the drum's wall \d+ reaches x from ", lines[0]), lines[0]
+    assert "periodic_x = 1" in lines[0] and not out.exists()
 
 
 def test_walls_and_containers_inside_the_periodic_x_are_accepted():
