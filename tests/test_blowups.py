@@ -75,3 +75,34 @@ def test_a_disc_faster_than_any_configured_motion_stops_the_run(tmp_path):
         deposition._Deposition._check_runaway(holder, snap)
     snap.velocity[2] = (2.0, -2.0)  # a fall of 0.3 m gives 2.4 m/s: allowed
     deposition._Deposition._check_runaway(holder, snap)
+
+
+@pytest.mark.parametrize("container, inside, outside, words", [
+    ({"kind": "drum", "radius": 0.3, "omega": 1e4}, (0.0, 0.31), (0.0, 0.25),
+     r"outside the drum \(centre \(0, 0.6\), radius 0.3 m\)"),
+    ({"kind": "box", "width": 0.4, "height": 1.0, "lid": True}, (0.195, 0.5), (0.22, 0.5),
+     r"outside the box with a lid \(x in 0 \+- 0.2 m, y in \[0, 1\] m\)"),
+])
+def test_a_disc_outside_a_closed_container_stops_the_run(tmp_path, container, inside, outside, words):
+    """A drum at omega = 1e4 rad/s: its walls' speed (3000 m/s) lifts the speed bound past what
+    its thrown discs reach, and a wall moving 3 cm a step can pass a disc without a contact.
+    A disc wholly outside a closed container has gone through its wall, however slow it is."""
+    from types import SimpleNamespace
+
+    cfg = config(deposition={"drop_point": [0.0, 0.6]}, domain={"floor": container["kind"] != "drum"},
+                 container=container)
+    z = np.zeros(3)
+    position = np.array([[0.0, 0.6], inside, outside])
+    snap = tp.Snapshot(1.0, position, np.array([[0.0, 0.0], [0.0, 0.0], [0.0, -1.0]]), z, z, np.full(3, 0.01),
+                       np.ones(3), np.arange(3), np.zeros((3, 2)), step=100000)
+    holder = SimpleNamespace(cfg=cfg, writer=SimpleNamespace(path=tmp_path / "run"), released=3)
+    with pytest.raises(RunawayError, match=r"run: the run stops at step 100000 .*incomplete: disc 2 is at "
+                                           rf"\({outside[0]}, {outside[1]}\), {words}.*tunnelled") as info:
+        deposition._Deposition._check_runaway(holder, snap)
+    assert "\n" not in str(info.value)
+    holder.released = 1  # discs 0 and 1 an old pile's (--start-from): they may lie anywhere
+    snap.position[[1, 2]] = snap.position[[2, 1]]
+    deposition._Deposition._check_runaway(holder, snap)
+    snap.position[1] = inside  # touching the wall from inside, overlapping it: not outside
+    holder.released = 3
+    deposition._Deposition._check_runaway(holder, snap)

@@ -91,6 +91,22 @@ def speed_bound(cfg: Config, position: np.ndarray, time: float) -> np.ndarray:
     return np.sqrt(2 * np.maximum(fall, 0.0)) + extra + wall_speed(cfg)
 
 
+def escaped(cfg: Config, position: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, str]:
+    """The discs wholly outside a closed container (a drum; a box with a lid), which no disc
+    leaves but through its wall, and that container in words; all False for any other."""
+    c, drop = cfg.container, cfg.deposition.drop_point
+    if c.kind == "drum":
+        cx, cy = c.drum_centre(drop)
+        return (np.hypot(position[:, 0] - cx, position[:, 1] - cy) - radius > c.radius,
+                f"the drum (centre ({cx:g}, {cy:g}), radius {c.radius:g} m)")
+    if c.kind == "box" and c.lid:
+        x, top = c.centre_x(drop), c.bottom + c.height
+        gap = np.maximum(np.abs(position[:, 0] - x) - c.width / 2,
+                         np.maximum(c.bottom - position[:, 1], position[:, 1] - top))
+        return gap > radius, f"the box with a lid (x in {x:g} +- {c.width / 2:g} m, y in [{c.bottom:g}, {top:g}] m)"
+    return np.zeros(len(position), bool), ""
+
+
 def release_plan(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """The diameters and horizontal offsets (from x0) of the discs in drop order (seeded).
 
@@ -457,9 +473,20 @@ class _Deposition:
             f"the world exploded; lower dt or raise material.k_n")
 
     def _check_runaway(self, snap) -> None:
-        """Stop the run when a disc moves faster than anything configured can make it move."""
+        """Stop the run when a disc is outside the closed container that holds it, or moves
+        faster than anything configured can make it move."""
         if snap.n_discs == 0:
             return
+        out, container = escaped(self.cfg, snap.position, snap.radius)
+        if out.any():  # the discs this run released (an old pile's, --start-from, lie anywhere)
+            out &= ~snap.frozen & (np.arange(snap.n_discs) >= snap.n_discs - self.released)
+        if out.any():
+            i = int(np.flatnonzero(out)[0])
+            raise RunawayError(
+                f"{self.writer.path}: the run stops at step {snap.step} (t = {snap.time:.4f} s), incomplete: "
+                f"disc {i} is at {tuple(np.round(snap.position[i], 3).tolist())}, outside {container}, which "
+                f"no disc leaves but through its wall: it tunnelled (a wall moving about a disc's width "
+                f"in a step) or the world exploded; lower dt, or the walls' speed (container.omega)")
         speed = np.hypot(*snap.velocity.T)
         bound = RUNAWAY_FACTOR * speed_bound(self.cfg, snap.position, snap.time) + RUNAWAY_MARGIN
         over = np.where(~snap.frozen & ~(speed <= bound))[0]  # NaN counts as over
