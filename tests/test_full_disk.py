@@ -6,6 +6,7 @@ cut short under its real name, no hidden temporary file, no lock file."""
 
 import errno
 import os
+import re
 import shutil
 import subprocess
 from contextlib import contextmanager
@@ -160,3 +161,21 @@ def test_export_onto_a_full_disk_is_one_line_naming_the_file(tmp_path, capfd, fm
         line = one_error_line(capfd)
         assert f"{disk}/e" in line and "cannot be written (no space left on device)" in line, line
         assert sorted(p.name for p in disk.iterdir()) == ["filler"]
+
+
+def test_a_run_onto_a_full_disk_stops_in_one_line_naming_the_frame(tmp_path, capfd):
+    """The frame writer's failure names the file once (it said "could not be written
+    (RunError: ... cannot be written ...)" before), the run is left incomplete, no partial file."""
+    with small_disk(tmp_path / "disk", 12 * PAGE) as disk:
+        out = disk / "r"
+        assert main(["run", "--out", str(out), "--quiet", "--set", "deposition.n_discs=20",
+                     "deposition.drop_point=[0,0.3]", "deposition.interval=0.02", "output.movie=false",
+                     "output.snapshot_every=0.01"]) == 2
+        line = one_error_line(capfd)
+        assert re.match(rf"taichi-pile: error: {out}/\S+: c.* \(no space left on device\)\)?; the run stops here$",
+                        line), line
+        assert "Error" not in line, line  # the reason in words, not an exception's name
+        assert partial_files(disk) == []
+        assert not (out / "summary.json").exists()
+        with pytest.raises(tp.RunError, match="incomplete"):
+            tp.load_run(out)

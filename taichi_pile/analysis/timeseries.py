@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.atomic import write_text_atomic
-from ..io.snapshot import Snapshot
+from ..io.atomic import WRITE_ERRNOS, write_failure, write_text_atomic
+from ..io.snapshot import RunError, Snapshot
 from .contacts import contact_modes, coordination
 from .context import PileContext
 from .events import COUNTED_KINDS, EventMerger, EventTracker
@@ -157,9 +157,14 @@ class TimeseriesRecorder:
         if not self._started:
             self._start()
         text = self.line(Snapshot.from_arrays(arrays))
-        with open(self.path, "a") as fh:
-            fh.write(text)
-            fh.flush()
+        try:
+            with open(self.path, "a") as fh:
+                fh.write(text)
+                fh.flush()
+        except OSError as exc:  # a full disk...: named (a cut last line is dropped when read)
+            if exc.errno in WRITE_ERRNOS:
+                raise RunError(write_failure(self.path, exc)) from None
+            raise
 
 
 def read_lines(path: Path) -> list[str]:

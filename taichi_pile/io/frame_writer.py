@@ -118,8 +118,9 @@ class FrameWorker:
             self._gone(self._pending[0] if self._pending else "the run directory")
         status, path, detail = report
         self._pending.pop(0)
-        if status == "failed":
-            self._failure = f"{path}: could not be written ({detail}); the run stops here"
+        if status == "failed":  # a RunError's words name the file already (a full disk...)
+            self._failure = (f"{detail}; the run stops here" if detail.startswith(f"{path}: ") else
+                             f"{path}: could not be written ({detail}); the run stops here")
             raise RunError(self._failure)
         if status == "written" and detail is not None:
             self.digests[path] = detail
@@ -157,6 +158,6 @@ def _serve(conn, hook=None) -> None:
                 hook(Path(path), data)
         except BaseException as exc:  # the run's process decides what a failure means
             failed = True
-            conn.send(("failed", path, f"{type(exc).__name__}: {exc}"))
+            conn.send(("failed", path, str(exc) if isinstance(exc, RunError) else f"{type(exc).__name__}: {exc}"))
         else:
             conn.send(("written", path, digest))
