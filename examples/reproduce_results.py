@@ -20,7 +20,8 @@ the seeds, the mean and the sample standard deviation (ddof 1) of:
 With one seed there is no spread and the table says so. A run directory that is complete
 already (OUT/<kind>_s<seed>) is reused, not rerun: delete OUT to start again.
 
-Written: OUT/results.json (every run's numbers and the statistics), the table as markdown
+Written: OUT/results.json (every run's numbers and the statistics), OUT/results_per_seed.md
+(one row a run), the table as markdown
 (--markdown, default OUT/results_table.md) and, with --readme PATH (default: the README.md next
 to examples/), the table rewritten in place between the lines `<!-- results-table -->` and
 `<!-- /results-table -->` of that file (--readme none: not at all). --small (a few discs, one
@@ -153,6 +154,20 @@ def _f(x, spec: str = ".1f") -> str:
     return "-" if x is None else format(x, spec)
 
 
+def per_seed_table(summary: dict) -> str:
+    """One row a run: the numbers behind the table's statistics."""
+    lines = ["| run | angle left / right (deg) | mean (deg) | core packing | psi6 | orientation peaks (deg) "
+             "| landslides: count, mean size | rearrangements | floor load / weight | run's wall time (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for key, r in summary["runs"].items():
+        peaks = ", ".join(str(p) for p in r["peaks"]) or "none"
+        lines.append(f"| {key} | {_f(r['angle_left'])} / {_f(r['angle_right'])} | {_f(r['angle_mean'])} "
+                     f"| {_f(r['packing'], '.3f')} | {_f(r['psi6'], '.2f')} | {peaks} "
+                     f"| {_f(r['landslides'], 'd')}, {_f(r['landslide_mean'], '.1f')} | {_f(r['rearrangements'], 'd')} "
+                     f"| {_f(r['load_over_weight'], '.4f')} | {_f(r.get('run_wall_time_s'), '.0f')} |")
+    return "\n".join(lines) + "\n"
+
+
 def rewrite_readme(path: Path, text: str) -> None:
     """Replace what lies between the results-table markers of `path` by `text`."""
     src = path.read_text()
@@ -189,7 +204,8 @@ def main(argv=None) -> int:
             res = analyze_run(run, events=not args.no_events)
             (Path(run.path) / "analysis.json").write_text(json.dumps(res))
             nums = numbers(res)
-            nums["wall_time_s"] = time.perf_counter() - t
+            nums["wall_time_s"] = time.perf_counter() - t  # this call's: the run (unless reused) and its analysis
+            nums["run_wall_time_s"] = json.loads((Path(run.path) / "summary.json").read_text()).get("wall_time_s")
             per_kind[kind].append(nums)
             runs[f"{kind}_s{seed}"] = nums
             print(f"{kind} seed {seed}: angles {_f(nums['angle_left'])} / {_f(nums['angle_right'])} deg, packing "
@@ -197,7 +213,7 @@ def main(argv=None) -> int:
                   flush=True)
     st = {}
     for kind, rows in per_kind.items():
-        st[kind] = {k: stats([r[k] for r in rows]) for k in rows[0] if k not in ("peaks", "wall_time_s")}
+        st[kind] = {k: stats([r[k] for r in rows]) for k in rows[0] if k not in ("peaks", "wall_time_s", "run_wall_time_s")}
         st[kind]["peaks"] = peaks_text([r["peaks"] for r in rows])
     wall = time.perf_counter() - t0
     summary = {"version": tp.__version__, "seeds": seeds, "small": args.small,
@@ -209,6 +225,7 @@ def main(argv=None) -> int:
     md = args.markdown or out / "results_table.md"
     md.parent.mkdir(parents=True, exist_ok=True)
     md.write_text(text)
+    (out / "results_per_seed.md").write_text(per_seed_table(summary))
     if readme is not None:
         rewrite_readme(readme, text)
     print(text)
