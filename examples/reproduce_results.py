@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import shutil
 import sys
@@ -60,6 +61,17 @@ def config(kind: str, seed: int, small: bool) -> tp.Config:
         cfg = cfg.replace(deposition={"n_discs": SMALL_DISCS, "drop_point": [0.0, 1.0], "final_settle_max": 2.0},
                           output={"snapshot_every": 0.1})
     return cfg
+
+
+def cpu_name() -> str:
+    """The CPU's model name (Linux), else the machine type."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.machine() or "an unknown CPU"
 
 
 def run_or_load(cfg: tp.Config, path: Path, sim) -> tp.Run:
@@ -219,7 +231,7 @@ def main(argv=None) -> int:
     summary = {"version": tp.__version__, "seeds": seeds, "small": args.small,
                "n_discs": config(args.kinds[0], 0, args.small).deposition.n_discs,
                "date": datetime.now(timezone.utc).strftime("%Y-%m-%d"), "wall_time_s": wall,
-               "machine": f"{platform.machine()}, one process", "runs": runs, "stats": st}
+               "machine": f"{cpu_name()}, {os.cpu_count()} cores, one process", "runs": runs, "stats": st}
     text = table(summary)
     (out / "results.json").write_text(json.dumps(summary, indent=1))
     md = args.markdown or out / "results_table.md"
