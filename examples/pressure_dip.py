@@ -17,7 +17,8 @@ For each run: the floor's load smoothed with a Gaussian of --width mean diameter
 half-width: half the pile's base on the floor), and the dip ratio p(apex) / p_max at 1, 2, 3
 and 5 d (its sensitivity to the width). Written into --out: pressure_dip.json (every number,
 and per condition the mean and the standard error of the dip depth 1 - ratio over the seeds),
-pressure_dip.csv (one row a run) and the figure (--figure, default OUT/pressure_dip.png):
+pressure_dip.csv (one row a run), the dip of the seeds' mean profile (mean_profile_dip: a
+single pile's dip depth is never negative, so noise alone makes its mean positive) and the figure (--figure, default OUT/pressure_dip.png):
 the normalised profiles, the seeds' mean with a band of +- one standard deviation.
 """
 
@@ -73,6 +74,16 @@ def measure(run: tp.Run, width_d: float) -> dict:
             "relax": summary.get("relax"), "settled": summary.get("settled")}
 
 
+def mean_profile_dip(mean: np.ndarray) -> dict:
+    """The dip of the seeds' mean profile: 1 - its value over the apex (u = 0) / its largest
+    value within half the half-width (|u| <= 0.5), and where that largest value lies. A single
+    pile's dip depth is never below 0 (the profile's maximum is at least its centre value), so
+    noise alone gives it a positive mean; the mean profile's dip is the systematic part."""
+    inner = np.abs(U) <= 0.5
+    k = int(np.flatnonzero(inner)[np.argmax(mean[inner])])
+    return {"mean_profile_dip": float(1.0 - mean[np.argmin(np.abs(U))] / mean[k]), "mean_profile_peak_at": float(U[k])}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--discs", type=int, default=600)
@@ -115,10 +126,12 @@ def main(argv=None) -> int:
                     "sensitivity_mean": {k: float(np.mean([m["sensitivity"][k] for m in per_seed]))
                                          for k in per_seed[0]["sensitivity"]},
                     "profile_mean": profiles.mean(axis=0).tolist(), "profile_std": profiles.std(axis=0).tolist(),
+                    **mean_profile_dip(profiles.mean(axis=0)),
                     "seeds": per_seed}
                 err = results[key]["dip_depth_err"]
                 print(f"{key}: dip depth {depth.mean():.3f} +- {err if err is not None else float('nan'):.3f} "
-                      f"({len(depth)} seeds)", flush=True)
+                      f"({len(depth)} seeds); the mean profile's dip {results[key]['mean_profile_dip']:.3f}, its "
+                      f"peak at x / half-width {results[key]['mean_profile_peak_at']:+.2f}", flush=True)
     wall = time.perf_counter() - t0
     (args.out / "pressure_dip.json").write_text(json.dumps(
         {"discs": args.discs, "seeds": args.seeds, "width_d": args.width, "relax_tolerance": relax,
