@@ -137,7 +137,8 @@ def peaks_text(per_seed: list[list[int]]) -> str:
 
 
 ROWS = [  # (row name, the cell of one kind from its statistics)
-    ("angle of repose, left / right (deg)", lambda s: f"{fmt(s['angle_left'], '.1f')} / {fmt(s['angle_right'], '.1f')}"),
+    ("angle of repose, left / right (deg)",
+     lambda s: f"{fmt(s['angle_left'], '.1f')} / {fmt(s['angle_right'], '.1f')}"),
     ("angle of repose, mean of the flanks (deg)", lambda s: fmt(s["angle_mean"], ".1f")),
     ("packing fraction of the core, psi6", lambda s: f"{fmt(s['packing'], '.3f')}, {fmt(s['psi6'], '.2f')}"),
     ("contact-orientation peaks", lambda s: s["peaks"]),
@@ -192,9 +193,11 @@ def rewrite_readme(path: Path, text: str) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="seeds 0 .. N-1 of each kind (default 3)")
-    ap.add_argument("--small", action="store_true", help=f"{SMALL_DISCS} discs, one seed: checks the script, not the numbers")
+    ap.add_argument("--small", action="store_true",
+                    help=f"{SMALL_DISCS} discs, one seed: checks the script, not the numbers")
     ap.add_argument("--kinds", nargs="+", choices=sorted(KINDS), default=list(KINDS))
-    ap.add_argument("--out", type=Path, default=None, help="run directories and results.json (default runs/reproduce[_small])")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="run directories and results.json (default runs/reproduce[_small])")
     ap.add_argument("--markdown", type=Path, default=None, help="the table as markdown (default OUT/results_table.md)")
     ap.add_argument("--readme", default=None, help="file whose results-table markers get the table "
                     "(default: README.md, not with --small; 'none': no file)")
@@ -225,7 +228,8 @@ def main(argv=None) -> int:
                   flush=True)
     st = {}
     for kind, rows in per_kind.items():
-        st[kind] = {k: stats([r[k] for r in rows]) for k in rows[0] if k not in ("peaks", "wall_time_s", "run_wall_time_s")}
+        st[kind] = {k: stats([r[k] for r in rows]) for k in rows[0]
+                    if k not in ("peaks", "wall_time_s", "run_wall_time_s")}
         st[kind]["peaks"] = peaks_text([r["peaks"] for r in rows])
     wall = time.perf_counter() - t0
     summary = {"version": tp.__version__, "seeds": seeds, "small": args.small,

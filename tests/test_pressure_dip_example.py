@@ -21,7 +21,8 @@ def test_mean_profile_dip():
     u = pd.U
     hump = np.exp(-u ** 2 / 0.5)  # one peak over the apex: no dip
     out = pd.mean_profile_dip(hump)
-    assert out["mean_profile_dip"] == pytest.approx(0.0, abs=1e-12) and out["mean_profile_peak_at"] == pytest.approx(0.0)
+    assert out["mean_profile_dip"] == pytest.approx(0.0, abs=1e-12)
+    assert out["mean_profile_peak_at"] == pytest.approx(0.0)
     # two humps at u = +-0.3 with 0.8 of their height between them
     two = np.exp(-(u - 0.3) ** 2 / 0.02) + np.exp(-(u + 0.3) ** 2 / 0.02)
     two = two / two.max()
