@@ -11,7 +11,6 @@ import contextlib
 import math
 import re
 import sys
-import time
 import tomllib
 import warnings
 from pathlib import Path
@@ -104,8 +103,18 @@ def _start(tp, cfg, out: Path, args) -> int:
     print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
           f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
     with _deposition():
-        run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from)
+        run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from,
+                         movie=_run_movie(cfg, out, args))
     return _report(tp, run, cfg, args)
+
+
+def _run_movie(cfg, out: Path, args) -> Path | None:
+    """The movie of `taichi-pile run` (drawn while it steps where a CPU is free: deposit's
+    movie): movies/<run name>.mp4, or the next free name unless --overwrite."""
+    if not cfg.output.movie or args.no_movie:
+        return None
+    path = Path(cfg.output.movie_dir) / f"{out.name}.mp4"
+    return path if getattr(args, "overwrite", False) else _free_path(path)
 
 
 # whether a deposition is running in this process (what Ctrl-C interrupts)
@@ -129,7 +138,9 @@ def cmd_resume(args) -> int:
         return _error("--resume RUN_DIR: takes no CONFIG, --set, --out or --overwrite (the run keeps its own)")
     print(f"taichi-pile: resuming {args.resume} from its checkpoint", file=sys.stderr)
     with _deposition():
-        run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True)
+        cfg = tp.load_run(args.resume, allow_incomplete=True).config
+        run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True,
+                         movie=_run_movie(cfg, Path(args.resume), args))
     return _report(tp, run, run.config, args)
 
 
@@ -143,14 +154,8 @@ def _report(tp, run, cfg, args) -> int:
     print(f"max stability: C = {s['max_stability_index']:.3f}")
     if s.get("stopped_early"):
         print(f"stopped early: {s['stopped_early']}")
-    if cfg.output.movie and not args.no_movie:
-        movie_path = Path(cfg.output.movie_dir) / f"{run.path.name}.mp4"
-        if not getattr(args, "overwrite", False):  # never replace an older movie without a word
-            movie_path = _free_path(movie_path)
-        t0 = time.perf_counter()
-        path = tp.write_movie(run, movie_path, fps=cfg.output.fps, colour_by=cfg.output.colour_by,
-                              force_network=cfg.output.force_network, progress=not args.quiet)
-        print(f"movie:         {path} ({time.perf_counter() - t0:.1f} s)")
+    if getattr(run, "movie", None) is not None:
+        print(f"movie:         {run.movie} (ready {run.movie_after_s:.1f} s after the simulation)")
     return 0
 
 

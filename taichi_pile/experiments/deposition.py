@@ -133,7 +133,7 @@ class Periodic:
 
 def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", progress: bool = True,
             simulation=None, resume: bool = False, start_from: str | Path | None = None,
-            overwrite: bool = False) -> Run:
+            overwrite: bool = False, movie: str | Path | None = None) -> Run:
     """Run the deposition of cfg and return the Run written to `out`.
 
     out must not hold a run already. progress: a progress bar on stderr (simulated time, discs
@@ -149,6 +149,16 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     run show both layers.
     overwrite: replace a run that `out` holds already (only a run directory, one with a
     manifest.json, is emptied, under its lock; any other non-empty directory is refused).
+    movie: a movie file (.mp4 or .gif) of the run, drawn with the configuration's output.fps and
+    output.colour_by (output.force_network) and camera="grow" (the framing of the frames so
+    far: docs/rendering.md). Where a second CPU is free and the options need nothing of the
+    final state (viz/live_movie.py) a helper process draws it while the run steps, so it is
+    ready a moment after the simulation; else it is drawn once the run is complete. Either way
+    it is the file write_movie(run, movie, camera="grow", ...) gives. It is written under a
+    hidden temporary name and put in place only once complete (an existing file is
+    replaced): a failed or interrupted run leaves none. The returned Run then has
+    run.movie (its path) and run.movie_after_s (seconds from the simulation's end until the
+    movie was in place).
     """
     out = Path(out)
     if resume:
@@ -157,7 +167,7 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
         if not out.is_dir():
             raise RunError(f"{out}: no such run directory")
         with lock.locked(out, "resume the run"):
-            return _resume(cfg, out, progress)
+            return _resume(cfg, out, progress, movie)
     created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -167,13 +177,13 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
         with lock.locked(out, "overwrite it" if overwrite else "start a run"):  # one writer per run directory
             if overwrite:
                 _remove_run(out, start_from)
-            return _deposit(cfg, out, progress, simulation, start_from)
+            return _deposit(cfg, out, progress, simulation, start_from, movie)
     finally:
         if created and out.is_dir() and not any(out.iterdir()):
             out.rmdir()  # refused before anything was written: leave nothing behind
 
 
-def _deposit(cfg, out: Path, progress: bool, simulation, start_from) -> Run:
+def _deposit(cfg, out: Path, progress: bool, simulation, start_from, movie=None) -> Run:
     from ..engine.simulation import Simulation
 
     cfg = cfg if cfg is not None else Config()
@@ -204,9 +214,14 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from) -> Run:
     if start_from is not None:
         manifest["start_from"] = {"run": str(start_from), "discs": int(pile.n_discs)}
     recorder = TimeseriesRecorder(Path(out) / TIMESERIES, cfg.gravity)
-    with RunWriter(out, manifest=manifest, background=background_frames(), frame_hook=recorder) as writer:
-        _Deposition(cfg, sim, writer, progress).run()
-    return _checked(Run(out))
+    n_order = sim.n_discs + cfg.deposition.n_discs  # the rough bed's and the old pile's discs first
+    with _MovieOfRun(movie, cfg, n_order) as film:
+        with RunWriter(out, manifest=manifest, background=background_frames(),
+                       frame_hook=film.hook(recorder)) as writer:
+            film.start()
+            _Deposition(cfg, sim, writer, progress).run()
+            film.simulated(writer.frame_count)
+        return film.finish(_checked(Run(out)))
 
 
 class DropPointBlocked(RunError):
@@ -264,7 +279,7 @@ def _check_pile_fits(cfg: Config, old: Run, pile) -> None:
                        f"other: use a periodic_x that holds it (or the old run's own)")
 
 
-def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
+def _resume(cfg: Config | None, out: Path, progress: bool, movie=None) -> Run:
     """Continue the run in `out` from its checkpoint (see the module docstring)."""
     from ..engine.checkpoint import read_extra
     from ..engine.simulation import Simulation
@@ -290,11 +305,17 @@ def _resume(cfg: Config | None, out: Path, progress: bool) -> Run:
                          f"resume with cfg=None (or the run's own configuration)")
     # the time series keeps the rows of the frames the checkpoint lists; later ones come again
     recorder = TimeseriesRecorder(out / TIMESERIES, sim.cfg.gravity, keep=len(manifest["frames"]))
-    with RunWriter.reopen(out, manifest, background=background_frames(), frame_hook=recorder) as writer:
-        deposition = _Deposition(sim.cfg, sim, writer, progress)
-        deposition.restore(state)
-        deposition.run()
-    return _checked(Run(out))
+    start = manifest.get("start_from") or {}
+    n_order = len(sim.cfg.glued_discs[1]) + int(start.get("discs", 0)) + sim.cfg.deposition.n_discs
+    with _MovieOfRun(movie, sim.cfg, n_order) as film:
+        with RunWriter.reopen(out, manifest, background=background_frames(),
+                              frame_hook=film.hook(recorder)) as writer:
+            film.start([out / e["file"] for e in manifest["frames"]])  # drawn again from the first
+            deposition = _Deposition(sim.cfg, sim, writer, progress)
+            deposition.restore(state)
+            deposition.run()
+            film.simulated(writer.frame_count)
+        return film.finish(_checked(Run(out)))
 
 
 def _check_listed_frames(out: Path, frames: list[dict], checkpoint: Path) -> None:
@@ -317,6 +338,70 @@ def _check_listed_frames(out: Path, frames: list[dict], checkpoint: Path) -> Non
         raise RunError(f"{path}: listed by {checkpoint.name} but {why}"
                        f"{f' (and {more} more frames)' if more else ''}; the run cannot be resumed "
                        f"with its frames whole: start it again")
+
+
+class _Hooks:
+    """Frame hooks called in turn (the time series' recorder, the live movie's notice)."""
+
+    def __init__(self, *hooks):
+        self.hooks = hooks
+
+    def __call__(self, frame_path, arrays) -> None:
+        for hook in self.hooks:
+            hook(frame_path, arrays)
+
+
+class _MovieOfRun:
+    """deposit(movie=...): the run's movie, drawn while it steps (viz/live_movie.py) where a
+    second CPU is free and the options allow, else after it; nothing of it is left when the
+    run fails or is interrupted. Without a movie it does nothing."""
+
+    def __init__(self, path, cfg: Config, n_order: int):
+        self.path, self.cfg, self.n_order = (None if path is None else Path(path)), cfg, n_order
+        self.live = None
+        self.ended: float | None = None  # when the simulation ended (perf_counter)
+
+    def __enter__(self) -> "_MovieOfRun":
+        if self.path is None:
+            return self
+        from ..viz.live_movie import LiveMovie, can_draw_live
+        from ..viz.movie import MOVIE_FORMATS, _check_path
+
+        _check_path(self.path, MOVIE_FORMATS, "movie")  # before the run, not after it
+        out = self.cfg.output
+        if background_frames() and can_draw_live(out.colour_by, out.force_network):
+            self.live = LiveMovie(self.cfg, self.path, fps=out.fps, colour_by=out.colour_by,
+                                  n_order=self.n_order)
+        return self
+
+    def hook(self, recorder):
+        return recorder if self.live is None else _Hooks(recorder, self.live.hook)
+
+    def start(self, existing=()) -> None:
+        if self.live is not None:
+            self.live.start(existing)
+
+    def simulated(self, n_frames: int) -> None:
+        self.ended, self.n_frames = time.perf_counter(), n_frames
+
+    def finish(self, run: Run) -> Run:
+        if self.path is None:
+            return run
+        if self.live is not None:
+            run.movie = self.live.finish(self.n_frames)
+        else:
+            from ..viz.movie import write_movie
+
+            out = self.cfg.output
+            run.movie = write_movie(run, self.path, fps=out.fps, colour_by=out.colour_by,
+                                    force_network=out.force_network, camera="grow",
+                                    progress=False)
+        run.movie_after_s = time.perf_counter() - self.ended
+        return run
+
+    def __exit__(self, *exc) -> None:
+        if self.live is not None:
+            self.live.abort()  # after finish(): nothing left to do
 
 
 def background_frames() -> bool:

@@ -227,7 +227,7 @@ def _union(lo, hi, box) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(lo, box[0]), np.maximum(hi, box[1])
 
 
-CAMERA_MODES = ("pile", "all")
+CAMERA_MODES = ("pile", "all", "grow")
 PILE_PAD = 0.04  # camera="pile": margin round the final pile, a fraction of its size
 
 
@@ -241,7 +241,7 @@ def check_camera(camera) -> "str | tuple[float, float, float, float]":
     except (TypeError, ValueError):
         box = ()
     if len(box) != 4 or not all(math.isfinite(v) for v in box):
-        raise RenderError(f"camera: must be 'pile', 'all' or a box X0,Y0,X1,Y1 (m); got {camera!r}")
+        raise RenderError(f"camera: must be 'pile', 'all', 'grow' or a box X0,Y0,X1,Y1 (m); got {camera!r}")
     if not (box[2] > box[0] and box[3] > box[1]):
         raise RenderError(f"camera: a box X0,Y0,X1,Y1 needs X1 > X0 and Y1 > Y0; got {camera!r}")
     return box
@@ -319,6 +319,43 @@ class FollowCamera:
 
     def camera(self, half: float) -> Camera:
         return self.final.widened(half, self.centre)
+
+
+class GrowCamera:
+    """camera="grow": a camera decided by the frames shown so far, never by later ones, so a
+    movie can be drawn while its run steps (viz/live_movie.py) and drawn again afterwards
+    frame for frame alike. At each frame it frames the box that holds every disc of the pile
+    (analysis.pile.pile_mask; discs in flight not) in this frame and in every frame before, the walls of those frames and a least
+    box of GROW_LEAST mean diameters wide on the floor under the drop point, padded as
+    camera="pile" pads; the box never shrinks. Discs in flight enter from the top edge and an
+    inset shows the drop column, as with camera="pile"."""
+
+    def __init__(self, view: "View", config):
+        dep = config.deposition
+        self.view, self.config = view, config
+        self.drop = (float(dep.drop_point[0]), float(dep.drop_point[1]), dep.diameters.largest / 2)
+        half = 0.5 * GROW_LEAST * 0.5 * (dep.diameters.smallest + dep.diameters.largest)
+        self.lo = np.array([self.drop[0] - half, 0.0])
+        self.hi = np.array([self.drop[0] + half, 2.0 * half / GROW_LEAST])
+
+    def view_for(self, snap: Snapshot) -> "View":
+        """The View of this frame (the frames must come in their order; a frame shown twice
+        changes nothing)."""
+        from ..analysis.pile import pile_mask
+
+        keep = pile_mask(snap) if snap.n_discs else np.zeros(0, bool)
+        if keep.any():  # none while the first discs are in flight: they do not stretch the frame
+            p, r = snap.position[keep], snap.radius[keep, None]
+            self.lo, self.hi = np.minimum(self.lo, (p - r).min(axis=0)), np.maximum(self.hi, (p + r).max(axis=0))
+        walls = wall_box([snap])
+        if walls is not None:
+            self.lo, self.hi = np.minimum(self.lo, walls[0]), np.maximum(self.hi, walls[1])
+        old = self.view.camera
+        cam = Camera.framing(self.lo, self.hi, old.width, old.height, pad=PILE_PAD, floor=snap.floor)
+        return dataclasses.replace(self.view, camera=cam, inset=drop_column_inset(cam, *self.drop))
+
+
+GROW_LEAST = 12.0  # camera="grow": the least width framed, in mean disc diameters
 
 
 @dataclass(frozen=True)
@@ -406,6 +443,32 @@ class View:
         cam = Camera.framing(lo, hi, width, height, floor=snaps[0].floor)
         return cls(cam, int(n_order), float(speed_max), (r_lo, max(r_hi, r_lo * (1 + 1e-9))),
                    (1e-3 * diameter, diameter), float(force_scale), rotation, reference=reference)
+
+    @classmethod
+    def for_config(cls, config, width: int = 1280, height: int | None = None, n_order: int | None = None,
+                   show_rotation: bool | None = None, force_scale: float | None = None) -> "View":
+        """The View of camera="grow" from the configuration alone, so that it is known before
+        the run steps: colour ranges as View.for_snapshots takes them from a config, the
+        displacement scale from the mean of the diameters the run will drop (release_plan),
+        n_order: the discs of the whole run (default: the rough bed's and deposition.n_discs).
+        force_scale (N): default 1 (a movie drawn while the run steps shows no forces; the
+        one drawn afterwards passes the final state's). The camera is GrowCamera's first."""
+        from ..experiments.deposition import release_plan
+
+        dep = config.deposition
+        n = len(config.glued_discs[1]) + dep.n_discs if n_order is None else int(n_order)
+        diameters = release_plan(config)[0]
+        diameter = float(np.mean(diameters)) if len(diameters) else dep.diameters.largest
+        r_lo, r_hi = dep.diameters.smallest / 2, dep.diameters.largest / 2
+        g = math.hypot(*config.gravity)
+        rotation = bool(config.rotation) if show_rotation is None else bool(show_rotation)
+        scale = 1.0 if force_scale is None else float(force_scale)
+        if not scale > 0:
+            raise RenderError(f"force_scale: must be a positive number (N); got {force_scale!r}")
+        view = cls(Camera.framing((0.0, 0.0), (1.0, 1.0), width, height), max(n, 1),
+                   float(math.sqrt(2.0 * g * max(dep.drop_point[1], 1e-6))),
+                   (r_lo, max(r_hi, r_lo * (1 + 1e-9))), (1e-3 * diameter, diameter), scale, rotation)
+        return view
 
     @classmethod
     def for_run(cls, run_or_snapshots, width: int = 1280, height: int | None = None,

@@ -44,7 +44,7 @@ def default_processes(scene: Scene, n_frames: int) -> int:
     else 1."""
     from ..engine import runtime
 
-    if scene.panels[0].follow is not None or n_frames <= 2 * BLOCK:
+    if scene.panels[0].follow is not None or scene.panels[0].grow is not None or n_frames <= 2 * BLOCK:
         return 1
     if runtime.is_initialised() and runtime.current_arch() != "cpu":
         return 1
@@ -57,7 +57,8 @@ def movie_frames(scene: Scene, times: Sequence[float], kw: dict, n_processes: in
     `times`, in order; kw: the render() keywords. n_processes: 1 or 2. take_over: render
     here an odd block the helper has not begun (False: the helper renders every odd block)."""
     times = [float(t) for t in times]
-    if n_processes < 2 or scene.panels[0].follow is not None or len(times) <= BLOCK:
+    if n_processes < 2 or scene.panels[0].follow is not None or scene.panels[0].grow is not None \
+            or len(times) <= BLOCK:
         for t in times:
             yield scene.frame(t, **kw)
         return

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..io.rundir import Run
 from ..io.snapshot import Snapshot
-from .camera import BACKGROUND_GAP, FollowCamera, MovieError, View
+from .camera import BACKGROUND_GAP, FollowCamera, GrowCamera, MovieError, View, check_camera
 from .eventtrack import EventTrack, run_events
 from .render import render
 
@@ -58,6 +58,7 @@ class Panel:
     left: int = 0
     top: int = 0
     follow: FollowCamera | None = None
+    grow: GrowCamera | None = None
     _cache: dict = field(default_factory=dict)
 
     def snapshot(self, k: int) -> Snapshot:
@@ -97,6 +98,9 @@ class Scene:
         for frames, run in loaded:
             if len(frames) == 0:
                 raise MovieError(f"run_or_snapshots: {getattr(run, 'path', 'the list')} has no frames to show")
+        if isinstance(camera, str) and check_camera(camera) == "grow":
+            return cls._growing(loaded, many, width, height, follow, events, force_scale, show_rotation,
+                                progress, reference_frame)
         # side by side in a row or stacked in a column, whichever shows the runs larger
         best = None
         for cols in {1, n}:
@@ -130,6 +134,31 @@ class Scene:
             panels.append(Panel(frames, times, final, view, label, c * (pw + PANEL_GAP), r * (ph + PANEL_GAP),
                                 FollowCamera(cam, seen) if follow else None))
         return cls(panels, width, height)
+
+    @classmethod
+    def _growing(cls, loaded, many, width, height, follow, events, force_scale, show_rotation, progress,
+                 reference_frame) -> "Scene":
+        """camera="grow" (GrowCamera): one Run, in the lab's frame, from its configuration."""
+        frames, run = loaded[0]
+        if many or run is None:
+            raise MovieError("camera: 'grow' draws one Run (not several side by side, nor a list of Snapshot)")
+        if follow:
+            raise MovieError("follow: cannot be combined with camera='grow' (it grows with the pile already)")
+        if reference_frame != "lab":
+            raise MovieError("reference_frame: camera='grow' draws the lab's frame only")
+        cfg = run.config
+        if force_scale is None:
+            fn = run.final.contacts.normal_force
+            force_scale = float(np.max(fn)) if len(fn) and np.max(fn) > 0 else 1.0
+        start = run.manifest.get("start_from") or {}
+        n_order = len(cfg.glued_discs[1]) + int(start.get("discs", 0)) + cfg.deposition.n_discs
+        view = View.for_config(cfg, width, height, n_order=n_order, show_rotation=show_rotation,
+                               force_scale=force_scale)
+        times = _times(frames)
+        if events:
+            view = dataclasses.replace(view, events=event_track(run, frames, times, progress))
+        panel = Panel(frames, times, run.final, view, None, grow=GrowCamera(view, cfg))
+        return cls([panel], width, height)
 
     def schedule(self, t_from=None, t_to=None, speed=None, fps: float = 30) -> np.ndarray:
         """The simulated time of each movie frame: the stored frame times of the longest run
@@ -166,7 +195,7 @@ class Scene:
             k = p.index_at(t)
             snap = p.snapshot(k)
             previous = p.snapshot(k - 1) if k > 0 else snap
-            view = p.view
+            view = p.view if p.grow is None else p.grow.view_for(snap)
             if halves is not None:
                 scale = min(p.view.camera.width / (2 * h) for h in halves)
                 view = dataclasses.replace(view, camera=p.follow.camera(0.5 * view.camera.width / scale))
