@@ -104,7 +104,7 @@ def _start(tp, cfg, out: Path, args) -> int:
           f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
     with _deposition():
         run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from,
-                         movie=_run_movie(cfg, out, args))
+                         movie=_run_movie(cfg, out, args), show=args.show)
     return _report(tp, run, cfg, args)
 
 
@@ -140,7 +140,7 @@ def cmd_resume(args) -> int:
     with _deposition():
         cfg = tp.load_run(args.resume, allow_incomplete=True).config
         run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True,
-                         movie=_run_movie(cfg, Path(args.resume), args))
+                         movie=_run_movie(cfg, Path(args.resume), args), show=args.show)
     return _report(tp, run, run.config, args)
 
 
@@ -235,6 +235,18 @@ def cmd_still(args) -> int:
     return 0
 
 
+def cmd_view(args) -> int:
+    import taichi_pile as tp
+    from .viz.window import view_run
+
+    run = tp.load_run(args.run_dir)
+    view_run(run, width=args.width, colour_by=args.colour_by, time=args.time, screenshot=args.screenshot,
+             camera=args.camera)
+    if args.screenshot:
+        print(args.screenshot)
+    return 0
+
+
 def cmd_report(args) -> int:
     import taichi_pile as tp
     from .io import lock
@@ -298,9 +310,10 @@ def cmd_bench(args) -> int:
 
 
 def _view_arguments(p) -> None:
-    p.add_argument("--camera", default="pile", metavar="pile|all|X0,Y0,X1,Y1",
+    p.add_argument("--camera", default="pile", metavar="pile|all|grow|X0,Y0,X1,Y1",
                    help="pile (default): the final pile fills the frame, an inset shows the drop column; "
-                        "all: the pile and the drop point; or a box in metres")
+                        "all: the pile and the drop point; grow: the pile so far (the framing of the "
+                        "movie `taichi-pile run` draws while it steps); or a box in metres")
     p.add_argument("--events", action="store_true",
                    help="light up the analysed events (analysis.json, written when missing), with "
                         "captions and a timeline")
@@ -325,6 +338,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true", help="replace an existing run directory at --out")
     r.add_argument("--no-movie", action="store_true", help="do not write the movie")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--show", action="store_true",
+                   help="a window that shows the run as it steps (play, pause, step, scrub, click a disc); "
+                        "the command ends when the run is done and the window is closed")
     r.add_argument("--resume", metavar="RUN_DIR", help="go on with an interrupted run from its latest checkpoint")
     r.add_argument("--start-from", metavar="RUN_DIR",
                    help="drop this run's discs onto the final pile of a complete run (layered deposits)")
@@ -364,6 +380,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="frame the final pile tightly (default) or use the movie's frame (--camera)")
     _view_arguments(s)
     s.set_defaults(func=cmd_still)
+
+    v = sub.add_parser("view", help="play a run directory in a window: space play/pause, arrows step, "
+                                    "click or drag the timeline to scrub, click a disc for its id, speed, contacts")
+    v.add_argument("run_dir")
+    v.add_argument("--time", type=float, help="start at the frame nearest this simulated time (s), paused")
+    v.add_argument("--width", type=int, default=960, help="picture width in pixels (default: 960)")
+    v.add_argument("--colour-by", choices=COLOUR_MODES, metavar="MODE",
+                   help="what the discs' colour shows (default: the run's output.colour_by)")
+    v.add_argument("--camera", default="pile", metavar="pile|all|grow|X0,Y0,X1,Y1",
+                   help="the framing, as for movie (default: pile)")
+    v.add_argument("--screenshot", metavar="PNG",
+                   help="save the window's first image to this PNG and close it")
+    v.set_defaults(func=cmd_view)
 
     rp = sub.add_parser("report", help="write RUN_DIR/report.html: movie, stills, time series, analysis, "
                                        "events, parameters, provenance")

@@ -133,7 +133,7 @@ class Periodic:
 
 def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", progress: bool = True,
             simulation=None, resume: bool = False, start_from: str | Path | None = None,
-            overwrite: bool = False, movie: str | Path | None = None) -> Run:
+            overwrite: bool = False, movie: str | Path | None = None, show: bool = False) -> Run:
     """Run the deposition of cfg and return the Run written to `out`.
 
     out must not hold a run already. progress: a progress bar on stderr (simulated time, discs
@@ -159,6 +159,9 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     replaced): a failed or interrupted run leaves none. The returned Run then has
     run.movie (its path) and run.movie_after_s (seconds from the simulation's end until the
     movie was in place).
+    show: a window (Taichi's GUI) that shows the run as it steps (viz/window.py: play, pause,
+    step, scrub, a disc's id, speed and contacts on click); deposit() returns once the run is
+    complete and the window has been closed.
     """
     out = Path(out)
     if resume:
@@ -167,7 +170,7 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
         if not out.is_dir():
             raise RunError(f"{out}: no such run directory")
         with lock.locked(out, "resume the run"):
-            return _resume(cfg, out, progress, movie)
+            return _resume(cfg, out, progress, movie, show)
     created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -177,13 +180,13 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
         with lock.locked(out, "overwrite it" if overwrite else "start a run"):  # one writer per run directory
             if overwrite:
                 _remove_run(out, start_from)
-            return _deposit(cfg, out, progress, simulation, start_from, movie)
+            return _deposit(cfg, out, progress, simulation, start_from, movie, show)
     finally:
         if created and out.is_dir() and not any(out.iterdir()):
             out.rmdir()  # refused before anything was written: leave nothing behind
 
 
-def _deposit(cfg, out: Path, progress: bool, simulation, start_from, movie=None) -> Run:
+def _deposit(cfg, out: Path, progress: bool, simulation, start_from, movie=None, show=False) -> Run:
     from ..engine.simulation import Simulation
 
     cfg = cfg if cfg is not None else Config()
@@ -215,7 +218,7 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from, movie=None)
         manifest["start_from"] = {"run": str(start_from), "discs": int(pile.n_discs)}
     recorder = TimeseriesRecorder(Path(out) / TIMESERIES, cfg.gravity)
     n_order = sim.n_discs + cfg.deposition.n_discs  # the rough bed's and the old pile's discs first
-    with _MovieOfRun(movie, cfg, n_order) as film:
+    with _MovieOfRun(movie, cfg, n_order, show) as film:
         with RunWriter(out, manifest=manifest, background=background_frames(),
                        frame_hook=film.hook(recorder)) as writer:
             film.start()
@@ -279,7 +282,7 @@ def _check_pile_fits(cfg: Config, old: Run, pile) -> None:
                        f"other: use a periodic_x that holds it (or the old run's own)")
 
 
-def _resume(cfg: Config | None, out: Path, progress: bool, movie=None) -> Run:
+def _resume(cfg: Config | None, out: Path, progress: bool, movie=None, show=False) -> Run:
     """Continue the run in `out` from its checkpoint (see the module docstring)."""
     from ..engine.checkpoint import read_extra
     from ..engine.simulation import Simulation
@@ -307,7 +310,7 @@ def _resume(cfg: Config | None, out: Path, progress: bool, movie=None) -> Run:
     recorder = TimeseriesRecorder(out / TIMESERIES, sim.cfg.gravity, keep=len(manifest["frames"]))
     start = manifest.get("start_from") or {}
     n_order = len(sim.cfg.glued_discs[1]) + int(start.get("discs", 0)) + sim.cfg.deposition.n_discs
-    with _MovieOfRun(movie, sim.cfg, n_order) as film:
+    with _MovieOfRun(movie, sim.cfg, n_order, show) as film:
         with RunWriter.reopen(out, manifest, background=background_frames(),
                               frame_hook=film.hook(recorder)) as writer:
             film.start([out / e["file"] for e in manifest["frames"]])  # drawn again from the first
@@ -356,12 +359,18 @@ class _MovieOfRun:
     second CPU is free and the options allow, else after it; nothing of it is left when the
     run fails or is interrupted. Without a movie it does nothing."""
 
-    def __init__(self, path, cfg: Config, n_order: int):
+    def __init__(self, path, cfg: Config, n_order: int, show: bool = False):
         self.path, self.cfg, self.n_order = (None if path is None else Path(path)), cfg, n_order
         self.live = None
+        self.window = None
+        self.show = show
         self.ended: float | None = None  # when the simulation ended (perf_counter)
 
     def __enter__(self) -> "_MovieOfRun":
+        if self.show:  # deposit(show=True): the window of the run as it steps
+            from ..viz.window import LiveWindow
+
+            self.window = LiveWindow(self.cfg, n_order=self.n_order)
         if self.path is None:
             return self
         from ..viz.live_movie import LiveMovie, can_draw_live
@@ -375,7 +384,8 @@ class _MovieOfRun:
         return self
 
     def hook(self, recorder):
-        return recorder if self.live is None else _Hooks(recorder, self.live.hook)
+        hooks = [h.hook for h in (self.live, self.window) if h is not None]
+        return _Hooks(recorder, *hooks) if hooks else recorder
 
     def start(self, existing=()) -> None:
         if self.live is not None:
@@ -385,7 +395,10 @@ class _MovieOfRun:
         self.ended, self.n_frames = time.perf_counter(), n_frames
 
     def finish(self, run: Run) -> Run:
+        if self.window is not None:
+            self.window.ended()
         if self.path is None:
+            self._wait_for_window()
             return run
         if self.live is not None:
             run.movie = self.live.finish(self.n_frames)
@@ -397,11 +410,18 @@ class _MovieOfRun:
                                     force_network=out.force_network, camera="grow",
                                     progress=False)
         run.movie_after_s = time.perf_counter() - self.ended
+        self._wait_for_window()
         return run
+
+    def _wait_for_window(self) -> None:
+        if self.window is not None:
+            self.window.wait()  # the run is complete; the window stays until it is closed
 
     def __exit__(self, *exc) -> None:
         if self.live is not None:
             self.live.abort()  # after finish(): nothing left to do
+        if self.window is not None:
+            self.window.close()
 
 
 def background_frames() -> bool:
