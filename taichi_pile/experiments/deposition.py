@@ -133,7 +133,7 @@ class Periodic:
 
 def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", progress: bool = True,
             simulation=None, resume: bool = False, start_from: str | Path | None = None,
-            overwrite: bool = False, movie: str | Path | None = None, show: bool = False) -> Run:
+            overwrite: bool = False, movie: str | Path | None = None, show: bool | str | Path = False) -> Run:
     """Run the deposition of cfg and return the Run written to `out`.
 
     out must not hold a run already. progress: a progress bar on stderr (simulated time, discs
@@ -161,7 +161,8 @@ def deposit(cfg: Config | None = None, out: str | Path = "runs/deposition", prog
     movie was in place).
     show: a window (Taichi's GUI) that shows the run as it steps (viz/window.py: play, pause,
     step, scrub, a disc's id, speed and contacts on click); deposit() returns once the run is
-    complete and the window has been closed.
+    complete and the window has been closed. A PNG path instead of True: the window saves its
+    image of the last frame there when the run is complete and closes (tests, documentation).
     """
     out = Path(out)
     if resume:
@@ -359,7 +360,7 @@ class _MovieOfRun:
     second CPU is free and the options allow, else after it; nothing of it is left when the
     run fails or is interrupted. Without a movie it does nothing."""
 
-    def __init__(self, path, cfg: Config, n_order: int, show: bool = False):
+    def __init__(self, path, cfg: Config, n_order: int, show=False):
         self.path, self.cfg, self.n_order = (None if path is None else Path(path)), cfg, n_order
         self.live = None
         self.window = None
@@ -370,7 +371,8 @@ class _MovieOfRun:
         if self.show:  # deposit(show=True): the window of the run as it steps
             from ..viz.window import LiveWindow
 
-            self.window = LiveWindow(self.cfg, n_order=self.n_order)
+            self.window = LiveWindow(self.cfg, n_order=self.n_order,
+                                     screenshot=None if self.show is True else str(self.show))
         if self.path is None:
             return self
         from ..viz.live_movie import LiveMovie, can_draw_live

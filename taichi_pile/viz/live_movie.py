@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import signal
 import traceback
+from collections import deque
 from multiprocessing.connection import wait
 from pathlib import Path
 
@@ -164,14 +165,18 @@ def _serve(spec: dict, frames_in, ctl, tmp: str) -> None:
         message = ctl.recv()
         for path in message[1]:
             draw(path)
-        total = None
+        total, queue = None, deque()
         while total is None or drawn < total:
+            # every path that has come in is taken off the pipe first, so that a helper behind
+            # the run never fills the pipe and makes the frame writer (and so the run) wait
+            while frames_in.poll():
+                queue.append(frames_in.recv())
+            if queue:
+                draw(queue.popleft())
+                continue
             ready = wait([frames_in, ctl] if total is None else [frames_in])
             if ctl in ready:
-                message = ctl.recv()
-                total = int(message[1])
-            if frames_in in ready:
-                draw(frames_in.recv())
+                total = int(ctl.recv()[1])
         gen.close()
         gen = None
         ctl.send(("done",))

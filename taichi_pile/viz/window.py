@@ -165,8 +165,9 @@ class Player:
 def run_window(player: Player, title: str, frames_in=None, screenshot: str | None = None,
                show: bool = True) -> None:
     """The window's loop until it is closed (Esc or the window's close button). frames_in: a
-    pipe of frame paths from a running run. screenshot: save the first frame's window image
-    to this PNG and close (for tests and documentation)."""
+    pipe of frame paths from a running run. screenshot: save the window's image to this PNG
+    and close (for tests and documentation): the first image, or with frames_in the image of
+    the run's last frame once the run has ended."""
     import taichi as ti
 
     from ..engine import runtime
@@ -222,7 +223,8 @@ def run_window(player: Player, title: str, frames_in=None, screenshot: str | Non
         gui.text(player.status_text(), (0.01, (BAND - top) / h), font_size=TEXT_SIZE, color=0xE0E0E0)
         gui.text(player.picked_text(), (0.01, (BAND - top - TEXT_SIZE - 2) / h), font_size=TEXT_SIZE,
                  color=0xFFC828)
-        if screenshot:
+        if screenshot and (frames_in is None and not player.live) \
+                and (player.grow is None or player.index == len(player.files) - 1):
             gui.show(str(screenshot))
             break
         gui.show()
@@ -270,9 +272,11 @@ def view_run(run, width: int = 960, colour_by: str | None = None, time: float | 
 class LiveWindow:
     """The window of a run as it steps, in a helper process: hook (a frame hook) tells it each
     frame file; ended() says the run is over (the window stays until closed); wait() waits
-    for it to be closed; close() ends it."""
+    for it to be closed; close() ends it. screenshot: a PNG where the window saves its image
+    of the run's last frame once the run has ended, and closes."""
 
-    def __init__(self, config, width: int = 960, colour_by: str | None = None, n_order: int | None = None):
+    def __init__(self, config, width: int = 960, colour_by: str | None = None, n_order: int | None = None,
+                 screenshot: str | None = None):
         from .live_movie import FrameNotice
 
         ctx = processes.context()
@@ -280,7 +284,7 @@ class LiveWindow:
         self._out = frames_out
         self.hook = FrameNotice(frames_out)
         spec = dict(config=config.to_dict(), width=width, n_order=n_order,
-                    colour_by=colour_by or config.output.colour_by)
+                    colour_by=colour_by or config.output.colour_by, screenshot=screenshot)
         self._process = processes.start(_live_window, (spec, frames_in), "taichi-pile window",
                                         end_with_parent=True)
         frames_in.close()
@@ -310,5 +314,5 @@ def _live_window(spec: dict, frames_in) -> None:
     view = View.for_config(cfg, spec["width"], n_order=spec["n_order"])
     player = Player([], view=view, grow=GrowCamera(view, cfg), colour_by=colour_by,
                     width=spec["width"], live=True)
-    run_window(player, "taichi-pile run", frames_in=frames_in)
+    run_window(player, "taichi-pile run", frames_in=frames_in, screenshot=spec["screenshot"])
 
