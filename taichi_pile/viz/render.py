@@ -15,7 +15,7 @@ from ..io.snapshot import Snapshot
 from .camera import Camera, Inset, RenderError, View, contact_ends, drawn_contacts
 from .colours import (BACKGROUND, FADE, FIXED_COLOUR, FLOOR, FORCE_LINE, FORCE_LUT, INSET_BACKGROUND,
                       INSET_FRAME, ROTATION_LINE, WALL, check_colour_by, disc_colours, map_to_lut)
-from .overlays import draw_event_overlays, draw_label, draw_overlays
+from .overlays import draw_event_overlays, draw_label, draw_overlays, draw_text
 from .raster import Backdrop, DiscRows, SegmentRows, rasterise
 
 OUTLINE_MIN_RADIUS = 3.0  # pixels: smaller discs get no darkened rim (it would swallow them)
@@ -198,3 +198,8 @@ def draw_inset(out: np.ndarray, snap: Snapshot, fills, inset: Inset, view: View 
     out[min(y1, H - 1), max(x0 - 1, 0):x1 + 1] = INSET_FRAME
     out[max(y0 - 1, 0):y1 + 1, max(x0 - 1, 0)] = INSET_FRAME
     out[max(y0 - 1, 0):y1 + 1, min(x1, W - 1)] = INSET_FRAME
+    # what it is, and what its dotted line marks (at least 14 px in a 1280 x 720 frame)
+    fs = max(9, int(round(0.7 * inset.left)))
+    draw_text(out, x0, y1 + fs // 3, "drop column", fs)
+    if 0 <= row < cam.height:
+        draw_text(out, x0, y1 + fs // 3 + int(1.2 * fs), "... top of view", fs)
