@@ -277,6 +277,14 @@ def test_event_highlight_lights_exactly_the_event_discs_in_exactly_its_frames():
     for k, s in enumerate(series):
         plain = tp.render(s, view=base, overlays=False, outline=False)
         shown = tp.render(s, view=lit, events=True, overlays=False, outline=False)
+        # every disc's own colour is greyed, so that the lit ones show whatever the colours round them
+        cam = base.camera
+        x, y = cam.to_pixels(s.position)
+        for i in range(n) if k < 6 else []:  # before the moved discs cover others
+            own, now = plain[int(y[i]), int(x[i])].astype(int), shown[int(y[i]), int(x[i])].astype(int)
+            assert np.ptp(now) <= 0.5 * np.ptp(own) + 2  # far less saturated than its own colour
+        plain = tp.render(s, view=dataclasses.replace(lit, events=EventTrack.from_records([], 0.0, 0.9)),
+                          events=True, overlays=False, outline=False)  # greyed, no event going on
         changed = np.abs(plain.astype(int) - shown).max(axis=2) > 0
         if k in (6, 7, 8):
             cam = base.camera

@@ -33,6 +33,16 @@ ROTATION_LINE = (15.0, 15.0, 15.0)
 INSET_BACKGROUND = (238.0, 238.0, 232.0)
 INSET_FRAME = (120, 120, 120)
 EVENT_BASE = (200.0, 200.0, 200.0)  # colour_by="event": a disc in no event going on
+# events=True over another colouring: every disc's own colour is taken this far towards
+# EVENT_BASE, so that an event's colour shows whatever the colours round it (a teal
+# rearrangement in a teal part of a pile coloured by drop order)
+EVENT_GREY = 0.7
+
+
+def greyed(fills: np.ndarray) -> np.ndarray:
+    """Disc colours ((N, 3)) taken EVENT_GREY of the way to EVENT_BASE."""
+    return (np.asarray(fills, np.float32) * (1 - EVENT_GREY)
+            + np.asarray(EVENT_BASE, np.float32) * EVENT_GREY).astype(np.float32)
 EVENT_COLOURS = {  # the kinds of analysis.events.COUNTED_KINDS, lit up while they happen
     "surface_avalanche": (230.0, 85.0, 20.0),
     "internal_landslide": (190.0, 20.0, 160.0),

@@ -13,7 +13,7 @@ import numpy as np
 from ..engine.runtime import ensure_init
 from ..io.snapshot import Snapshot
 from .camera import Camera, Inset, RenderError, View, contact_ends, drawn_contacts
-from .colours import (BACKGROUND, FADE, FIXED_COLOUR, FLOOR, FORCE_LINE, FORCE_LUT, INSET_BACKGROUND,
+from .colours import (greyed, BACKGROUND, FADE, FIXED_COLOUR, FLOOR, FORCE_LINE, FORCE_LUT, INSET_BACKGROUND,
                       INSET_FRAME, ROTATION_LINE, WALL, check_colour_by, disc_colours, map_to_lut)
 from .overlays import draw_event_overlays, draw_label, draw_overlays, draw_text
 from .raster import Backdrop, DiscRows, SegmentRows, rasterise
@@ -136,7 +136,8 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     if n:
         fills = disc_colours(snapshot, colour_by, view, previous, colour)
         if view.events is not None and (events or colour_by == "event"):
-            fills = view.events.highlight(snapshot, fills)
+            # over another colouring the discs are greyed, so that every lit event shows
+            fills = view.events.highlight(snapshot, fills if colour_by == "event" else greyed(fills))
     if n and force_network != "only":
         discs = disc_rows(snapshot, cam, fills)
         mean_radius = float(np.mean(discs.radius))
