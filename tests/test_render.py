@@ -286,3 +286,26 @@ def test_camera_framing_keeps_floor_and_box_in_view():
     assert cam.width == 1280 and cam.height == 720
     assert cam.x0 < -1.0 and cam.x1 > 1.0 and cam.y0 < 0.0 and cam.y1 > 3.0
     assert (cam.x1 - cam.x0) / (cam.y1 - cam.y0) == pytest.approx(1280 / 720)
+
+
+def test_a_tilted_gravity_gets_an_arrow_at_the_top_right():
+    """An arrow along gravity (and its angle) under the colour bar when gravity is not straight
+    down; nothing when it is."""
+    import dataclasses
+    import math
+
+    from taichi_pile.viz.camera import View
+
+    snap = make_snapshot([(0.0, 0.01), (0.03, 0.01)], [0.01, 0.01])
+    view = View.for_snapshots(snap, 320)
+    down = tp.render(snap, view=dataclasses.replace(view, gravity=(0.0, -9.81)))
+    assert np.array_equal(down, tp.render(snap, view=view))  # straight down: no arrow
+    g, a = 9.81, math.radians(20)
+    tilted = tp.render(snap, view=dataclasses.replace(view, gravity=(g * math.sin(a), -g * math.cos(a))))
+    rows, cols = np.nonzero(np.abs(tilted.astype(int) - down).max(axis=2) > 0)
+    assert len(rows) > 20
+    assert cols.min() > tilted.shape[1] // 2 and rows.max() < tilted.shape[0] // 2  # the top right
+    # the shaft leans the way gravity does: its lowest dark pixels lie right of its highest
+    dark = (tilted.astype(int).max(axis=2) < 80) & (np.abs(tilted.astype(int) - down).max(axis=2) > 0)
+    ys, xs = np.nonzero(dark[:, tilted.shape[1] - 28:])  # the arrow, right of its label
+    assert xs[ys >= ys.max() - 2].mean() > xs[ys <= ys.min() + 2].mean()

@@ -381,6 +381,8 @@ class View:
     # the displacement colour bar's title: a still of the whole run (viz/report.py) measures
     # from another reference than the frame before
     displacement_label: str = "moved (mm/frame)"
+    # the configuration's gravity (m/s^2); an arrow shows it when it is not straight down
+    gravity: tuple[float, float] | None = None
 
     @classmethod
     def for_snapshots(cls, final: Snapshot, width: int = 1280, height: int | None = None,
@@ -441,8 +443,10 @@ class View:
             rotation = bool(show_rotation)
         diameter = 2.0 * float(np.mean(r_all))
         cam = Camera.framing(lo, hi, width, height, floor=snaps[0].floor)
+        gravity = None if config is None else tuple(float(v) for v in config.gravity)
         return cls(cam, int(n_order), float(speed_max), (r_lo, max(r_hi, r_lo * (1 + 1e-9))),
-                   (1e-3 * diameter, diameter), float(force_scale), rotation, reference=reference)
+                   (1e-3 * diameter, diameter), float(force_scale), rotation, reference=reference,
+                   gravity=gravity)
 
     @classmethod
     def for_config(cls, config, width: int = 1280, height: int | None = None, n_order: int | None = None,
@@ -467,7 +471,8 @@ class View:
             raise RenderError(f"force_scale: must be a positive number (N); got {force_scale!r}")
         view = cls(Camera.framing((0.0, 0.0), (1.0, 1.0), width, height), max(n, 1),
                    float(math.sqrt(2.0 * g * max(dep.drop_point[1], 1e-6))),
-                   (r_lo, max(r_hi, r_lo * (1 + 1e-9))), (1e-3 * diameter, diameter), scale, rotation)
+                   (r_lo, max(r_hi, r_lo * (1 + 1e-9))), (1e-3 * diameter, diameter), scale, rotation,
+                   gravity=tuple(float(v) for v in config.gravity))
         return view
 
     @classmethod

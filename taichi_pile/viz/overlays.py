@@ -76,6 +76,45 @@ def _fill(img, x0, y0, x1, y1, colour) -> None:
         img[y0:y1, x0:x1] = np.asarray(colour, np.float32).round().astype(np.uint8)
 
 
+def _line(img, p0, p1, width: float, colour) -> None:
+    """A straight line of squares `width` pixels wide from p0 to p1 (pixels, x right, y down)."""
+    n = int(max(abs(p1[0] - p0[0]), abs(p1[1] - p0[1]))) + 1
+    h = max(width / 2, 0.5)
+    for f in np.linspace(0.0, 1.0, n + 1):
+        x, y = p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (p1[1] - p0[1])
+        _fill(img, round(x - h), round(y - h), round(x + h), round(y + h), colour)
+
+
+def tilted(gravity) -> bool:
+    """Whether gravity (gx, gy) is anything but straight down (or none)."""
+    if gravity is None:
+        return False
+    gx, gy = gravity
+    g = math.hypot(gx, gy)
+    return g > 0 and (abs(gx) > 1e-6 * g or gy > 0)
+
+
+def draw_gravity(img, x_right: int, y: int, gravity, fs: int) -> int:
+    """An arrow along gravity under the colour bar at the top right, labelled with its angle
+    from straight down; returns the y below it."""
+    gx, gy = gravity
+    g = math.hypot(gx, gy)
+    ux, uy = gx / g, -gy / g  # on the screen, y grows downwards
+    half = 1.2 * fs
+    cx, cy = x_right - 1.6 * fs, y + half + 2
+    tail, head = (cx - ux * half, cy - uy * half), (cx + ux * half, cy + uy * half)
+    width = max(2, fs // 6)
+    _line(img, tail, head, width, TEXT)
+    for turn in (2.6, -2.6):  # the head's two barbs, about 150 degrees off the shaft
+        c, s = math.cos(turn), math.sin(turn)
+        bx, by = ux * c - uy * s, ux * s + uy * c
+        _line(img, head, (head[0] + 0.5 * fs * bx, head[1] + 0.5 * fs * by), width, TEXT)
+    angle = math.degrees(math.atan2(gx, -gy))  # 0 straight down, positive towards +x
+    draw_text(img, int(cx - abs(ux) * half - 0.6 * fs), int(cy - 0.6 * fs), f"g {angle:+.0f} deg", fs,
+              anchor="right")
+    return int(cy + half + fs // 2)
+
+
 def _nice_length(limit: float) -> float:
     """The largest 1, 2 or 5 x 10^k not above limit."""
     e = math.floor(math.log10(limit))
@@ -139,6 +178,8 @@ def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
                 _fill(img, x_right - fs, y + fs // 4, x_right, y + fs + fs // 4, rgb)
                 y += int(1.4 * fs)
             y += fs // 2
+    if tilted(view.gravity):
+        y = draw_gravity(img, x_right, y, view.gravity, fs)
     if force_network:
         if force_colour:
             _draw_colour_bar(img, x_right, y, force_colour_bar(view), fs)
