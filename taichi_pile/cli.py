@@ -184,6 +184,9 @@ def movie_name(args, cfg) -> str:
         parts.append(f"{args.t_from or 0:g}-{'end' if args.t_to is None else format(args.t_to, 'g')}s")
     if args.speed is not None:
         parts.append(f"speed{args.speed:g}")
+    layout = getattr(args, "layout", None)
+    if layout is not None and not (layout == "columns" and len(args.run_dir) == 2):  # not the default
+        parts.append(layout)
     return "_".join(parts) + ".mp4"
 
 
@@ -202,7 +205,7 @@ def cmd_movie(args) -> int:
                               force_network=args.force_network, width=args.width, progress=True,
                               camera=args.camera, follow=args.follow, events=args.events,
                               t_from=args.t_from, t_to=args.t_to, speed=args.speed,
-                              reference_frame=args.reference_frame)
+                              reference_frame=args.reference_frame, layout=args.layout)
     print(path)
     return 0
 
@@ -230,7 +233,7 @@ def cmd_still(args) -> int:
         path = write_still(runs if len(runs) > 1 else runs[0], args.out, time=args.time, width=args.width,
                            colour_by=args.colour_by or runs[0].config.output.colour_by,
                            force_network=args.force_network, frame=args.frame, camera=args.camera,
-                           events=args.events, reference_frame=args.reference_frame)
+                           events=args.events, reference_frame=args.reference_frame, layout=args.layout)
     print(path)
     return 0
 
@@ -314,6 +317,8 @@ def _view_arguments(p) -> None:
                    help="pile (default): the final pile fills the frame, an inset shows the drop column; "
                         "all: the pile and the drop point; grow: the pile so far (the framing of the "
                         "movie `taichi-pile run` draws while it steps); or a box in metres")
+    p.add_argument("--layout", choices=("rows", "columns"),
+                   help="several runs: columns (left and right; the default for two) or rows (stacked)")
     p.add_argument("--events", action="store_true",
                    help="light up the analysed events (analysis.json, written when missing), with "
                         "captions and a timeline")

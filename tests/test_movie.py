@@ -326,6 +326,23 @@ def test_side_by_side_holds_the_shorter_run(tmp_path):
     assert still.shape == (90, 160, 3)
 
 
+def test_two_runs_are_left_and_right_unless_rows_are_asked(tmp_path):
+    pos = heap(8)
+    a, b = write_heap_run(tmp_path / "a", pos, n_frames=4), write_heap_run(tmp_path / "b", pos, n_frames=4)
+    left, right = Scene.of([a, b], 1280, 720).panels  # the default for two runs: columns
+    assert left.top == right.top == 0 and right.left == left.view.camera.width + 4
+    assert left.view.camera.scale == pytest.approx(right.view.camera.scale)
+    top, bottom = Scene.of([a, b], 1280, 720, layout="rows").panels
+    assert top.left == bottom.left == 0 and bottom.top == top.view.camera.height + 4
+    with pytest.raises(MovieError, match="layout"):
+        Scene.of([a, b], 1280, 720, layout="diagonal")
+    # the name of the movie says a layout that is not the default
+    from taichi_pile.cli import build_parser, movie_name
+
+    args = build_parser().parse_args(["movie", str(a.path), str(b.path), "--layout", "rows"])
+    assert movie_name(args, a.config) == "a_vs_b_rows.mp4"
+
+
 def test_slow_motion_holds_stored_frames(run, tmp_path):
     out = write_movie(run, tmp_path / "slow.gif", width=WIDTH, fps=10, t_from=0.1, t_to=0.3, speed=0.1)
     assert count_frames(out) == 21  # 0.2 s at 0.1x and 10 frames a second

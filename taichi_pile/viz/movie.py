@@ -88,7 +88,7 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
                 progress=False, *, height=None, force_scale=None, show_rotation=None,
                 force_colour=False, quality=7.0, camera="pile", follow=False, events=False,
                 t_from=None, t_to=None, speed=None, reference_frame="lab", drum=None,
-                processes=None) -> Path:
+                processes=None, layout=None) -> Path:
     """Render the snapshots of a run into a movie at `path` (.mp4 H.264 or .gif); returns it.
 
     run_or_snapshots: a taichi_pile.snapshots.Run (frames read lazily, one at a time; the
@@ -111,6 +111,7 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
     "lab" (default) or "drum": every frame turned by -omega t about the drum's centre, so the
     drum stands still; drum = ((cx, cy), omega) (default: the run configuration's container
     of kind "drum"; needed for a list of Snapshot).
+    layout: several runs "columns" (left and right; the default for two) or "rows" (stacked).
     processes: 1 or 2 rendering processes (default: 2 with two CPUs or more; always 1 with
     follow=True or when the renderer runs on a GPU); the movie is the same either way.
     Raises MovieError (a ValueError) naming the argument or file; no partial movie is left.
@@ -128,7 +129,7 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
     scene = Scene.of(run_or_snapshots, width, height, camera=camera, follow=follow,
                      events=events or colour_by == "event", force_scale=force_scale,
                      show_rotation=show_rotation, progress=progress, reference_frame=reference_frame,
-                     drum=drum)
+                     drum=drum, layout=layout)
     times = scene.schedule(t_from, t_to, speed, fps)
     if processes is None:
         processes = default_processes(scene, len(times))
@@ -173,7 +174,8 @@ def write_movie(run_or_snapshots, path, fps=30, colour_by="order", force_network
 
 def write_still(run, path, time=None, width=1280, colour_by="order", force_network=False, *,
                 height=None, force_scale=None, show_rotation=None, force_colour=False,
-                frame="pile", camera="pile", events=False, reference_frame="lab", drum=None) -> Path:
+                frame="pile", camera="pile", events=False, reference_frame="lab", drum=None,
+                layout=None) -> Path:
     """Write one frame of a run as a PNG at `path`; returns it.
 
     run: a Run, a list of Snapshot or one Snapshot. time: the simulated time (s) whose nearest
@@ -183,14 +185,16 @@ def write_still(run, path, time=None, width=1280, colour_by="order", force_netwo
     force scales are always the movie's. run may also be a list of two or more Runs: their
     frames at `time` (default: the end of the longest) side by side, as write_movie shows them.
     events: light up the events going on (see write_movie). reference_frame, drum: the lab's
-    or the drum's frame (see write_movie).
+    or the drum's frame (see write_movie). layout: several runs in "columns" or "rows" (see
+    write_movie).
     """
     if isinstance(run, (list, tuple)) and len(run) > 1 and all(isinstance(r, Run) for r in run):
         check_colour_by(colour_by)
         path = _check_path(path, STILL_FORMATS)
         scene = Scene.of(run, _check_width(width), height, camera=camera,
                          events=events or colour_by == "event", force_scale=force_scale,
-                         show_rotation=show_rotation, reference_frame=reference_frame, drum=drum)
+                         show_rotation=show_rotation, reference_frame=reference_frame, drum=drum,
+                         layout=layout)
         if time is not None:
             check_number("time", time, -math.inf)
             _check_time_in(time, np.concatenate([r.snapshots.times for r in run]), "the runs")

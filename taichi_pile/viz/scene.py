@@ -85,9 +85,12 @@ class Scene:
     @classmethod
     def of(cls, source, width: int, height: int | None = None, camera="pile", follow: bool = False,
            events: bool = False, force_scale=None, show_rotation=None, progress: bool = False,
-           reference_frame: str = "lab", drum=None) -> "Scene":
+           reference_frame: str = "lab", drum=None, layout: str | None = None) -> "Scene":
         """A Run, a list of Snapshot, or a list of two or more Runs (side by side);
-        reference_frame and drum as in View.for_run (each run's own drum by default)."""
+        reference_frame and drum as in View.for_run (each run's own drum by default).
+        layout (several runs): "columns", side by side left and right (the default for two
+        runs), or "rows", stacked; None: columns for two runs, else whichever of the two
+        shows the runs larger."""
         from .camera import default_height
 
         height = default_height(width) if height is None else int(height)
@@ -102,8 +105,12 @@ class Scene:
             return cls._growing(loaded, many, width, height, follow, events, force_scale, show_rotation,
                                 progress, reference_frame)
         # side by side in a row or stacked in a column, whichever shows the runs larger
+        if layout not in (None, "rows", "columns"):
+            raise MovieError(f"layout: must be 'rows' or 'columns'; got {layout!r}")
+        if layout is None and n == 2:
+            layout = "columns"
         best = None
-        for cols in {1, n}:
+        for cols in {"rows": {1}, "columns": {n}}.get(layout, {1, n}):
             rows = n // cols
             pw, ph = (width - (cols - 1) * PANEL_GAP) // cols, (height - (rows - 1) * PANEL_GAP) // rows
             if min(pw, ph) < 16:
