@@ -127,3 +127,17 @@ def test_the_controls(run):
     live.toggle()
     live.add(files[4])
     assert live.index == 3 and "frame 4/5" in live.status_text()
+
+
+def test_without_a_display_the_window_is_one_line_of_error(run, tmp_path, monkeypatch, capsys):
+    from taichi_pile.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    assert main(["view", str(run.path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "DISPLAY is not set" in err[0] and "xvfb-run" in err[0]
+    from taichi_pile.viz.camera import MovieError
+
+    with pytest.raises(MovieError, match="DISPLAY"):
+        tp.deposit(config(deposition={"n_discs": 2}), out=tmp_path / "shown", progress=False, show=True)
+    assert not (tmp_path / "shown").exists()  # refused before anything was written

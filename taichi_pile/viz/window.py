@@ -162,6 +162,18 @@ class Player:
         return img
 
 
+def check_display() -> None:
+    """A window needs a display: on Linux an X server (DISPLAY); raises MovieError otherwise."""
+    import os
+    import sys
+
+    from .camera import MovieError
+
+    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        raise MovieError("the window needs an X display and DISPLAY is not set; on a machine without "
+                         "one run it under xvfb-run, or write a movie instead (taichi-pile movie)")
+
+
 def run_window(player: Player, title: str, frames_in=None, screenshot: str | None = None,
                show: bool = True) -> None:
     """The window's loop until it is closed (Esc or the window's close button). frames_in: a
@@ -172,9 +184,14 @@ def run_window(player: Player, title: str, frames_in=None, screenshot: str | Non
 
     from ..engine import runtime
 
+    from .camera import MovieError
+
     runtime.ensure_init()
     w, h = player.width, player.height + BAND
-    gui = ti.GUI(title, res=(w, h), background_color=0x28282C, show_gui=show)
+    try:
+        gui = ti.GUI(title, res=(w, h), background_color=0x28282C, show_gui=show)
+    except RuntimeError as exc:
+        raise MovieError(f"the window could not be opened ({str(exc).split('. ')[0]})") from None
     last = time.monotonic()
     while gui.running:
         if frames_in is not None:
@@ -254,6 +271,7 @@ def view_run(run, width: int = 960, colour_by: str | None = None, time: float | 
 
     colour_by = colour_by or run.config.output.colour_by
     check_colour_by(colour_by)
+    check_display()
     if len(run.snapshots) == 0:
         raise MovieError(f"run: {run.path} has no frames to show")
     files = [str(run.path / e["file"]) for e in run.manifest["frames"]]
@@ -279,6 +297,7 @@ class LiveWindow:
                  screenshot: str | None = None):
         from .live_movie import FrameNotice
 
+        check_display()  # before the run starts, not in the helper
         ctx = processes.context()
         frames_in, frames_out = ctx.Pipe(duplex=False)
         self._out = frames_out
