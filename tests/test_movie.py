@@ -303,6 +303,33 @@ def test_event_highlight_lights_exactly_the_event_discs_in_exactly_its_frames():
     assert not np.array_equal(with_text, tp.render(series[7], view=lit, events=True, overlays=False))
 
 
+def test_the_event_timeline_has_a_time_axis_and_a_cursor_where_the_movie_is():
+    from taichi_pile.viz.overlays import axis_ticks, draw_event_overlays
+
+    assert axis_ticks(0.0, 60.92) == [0, 10, 20, 30, 40, 50, 60]
+    track = EventTrack.from_records(
+        [{"kind": "surface_avalanche", "t_start": 20.0, "t_end": 22.0, "discs": [0]}], 0.0, 60.0)
+    H, W = 720, 1280
+    fs = H // 36
+    blank = np.full((H, W, 3), 250, np.uint8)
+    xs = []
+    for t in (15.0, 45.0):
+        img = blank.copy()
+        draw_event_overlays(img, t, track)
+        dark = img.astype(int).max(axis=2) < 60
+        strip_top = H - max(6, fs // 2 + 2) - 2
+        # the cursor: the dark columns reaching from above the strip into it
+        cols = np.flatnonzero(dark[strip_top - fs // 4] & dark[strip_top + 2])
+        xs.append(cols.mean())
+        # the axis: labels above the strip (0 s ... 60 s), read as dark text in 7 places
+        band = dark[strip_top - 2 * fs:strip_top - fs // 3].any(axis=0)
+        runs = np.count_nonzero(np.diff(band.astype(int)) == 1)
+        assert runs >= 7
+    x0, x1 = fs, W - fs
+    assert xs[0] == pytest.approx(x0 + (x1 - x0) * 15 / 60, abs=2)
+    assert xs[1] == pytest.approx(x0 + (x1 - x0) * 45 / 60, abs=2)
+
+
 def test_side_by_side_holds_the_shorter_run(tmp_path):
     pos = heap(8)
     long_run = write_heap_run(tmp_path / "long", pos)

@@ -215,7 +215,7 @@ def draw_event_overlays(img: np.ndarray, time: float, track, top: int = 0) -> No
         y += int(1.3 * fs)
     if len(active) > 3:
         draw_text(img, W // 2, y, f"+ {len(active) - 3} more", fs)
-    # timeline: the whole run from t_first to t_last
+    # timeline: the whole run from t_first to t_last, with a time axis above it
     h = max(6, fs // 2 + 2)
     y0, x0, x1 = H - h - 2, fs, W - fs
     span = max(track.t_last - track.t_first, 1e-12)
@@ -227,5 +227,36 @@ def draw_event_overlays(img: np.ndarray, time: float, track, top: int = 0) -> No
     for e in track.events:
         a, b = at(e.t_start), at(e.t_end)
         _fill(img, a, y0, max(b, a + 2), y0 + h, EVENT_COLOURS[e.kind])
+    draw_time_axis(img, at, track.t_first, track.t_last, y0, x1 - x0, fs)
     c = int(round(at(min(max(time, track.t_first), track.t_last))))
-    _fill(img, c - 1, y0 - 3, c + 1, y0 + h + 2, TEXT)
+    # the cursor: dark with a light rim and a mark above the strip, so it shows over any colour
+    w = max(2, fs // 8)
+    _fill(img, c - w - 1, y0 - fs // 2 - 1, c + w + 1, y0 + h + 2, CURSOR_RIM)
+    _fill(img, c - w, y0 - fs // 2, c + w, y0 + h + 1, TEXT)
+    for k in range(fs // 3):  # a small triangle pointing down at the strip
+        _fill(img, c - k - w, y0 - fs // 2 - fs // 3 + k - 1, c + k + w, y0 - fs // 2 - fs // 3 + k, TEXT)
+
+
+CURSOR_RIM = (255, 255, 255)
+
+
+def axis_ticks(t0: float, t1: float, n_max: int = 8) -> list[float]:
+    """Round times (1, 2 or 5 x 10^k s apart) in [t0, t1], at most n_max of them."""
+    span = max(t1 - t0, 1e-12)
+    base = 10.0 ** math.floor(math.log10(span / max(n_max - 1, 1)))
+    step = next(m * base for m in (1, 2, 5, 10, 20, 50) if span / (m * base) <= n_max - 1 + 1e-9)
+    first = math.ceil(t0 / step - 1e-9) * step
+    return [round(first + k * step, 12) for k in range(int((t1 - first) / step + 1e-9) + 1)]
+
+
+def draw_time_axis(img, at, t0: float, t1: float, y_strip: int, length: float, fs: int) -> None:
+    """Ticks and their times (s) above the event timeline at y_strip; at(t) gives the pixel x."""
+    lfs = max(9, int(round(0.7 * fs)))
+    width_px = text_size("00.0 s", lfs)[0]
+    ticks = axis_ticks(t0, t1, max(2, min(10, int(length / (2 * width_px)))))
+    for t in ticks:
+        x = int(round(at(t)))
+        _fill(img, x, y_strip - lfs // 3, x + 1, y_strip, TEXT)
+        label = f"{t:g} s"
+        tw, th = text_size(label, lfs)
+        draw_text(img, x - tw // 2, y_strip - lfs // 3 - th, label, lfs)
