@@ -380,7 +380,7 @@ class View:
     reference: DrumFrame | None = None
     # the displacement colour bar's title: a still of the whole run (viz/report.py) measures
     # from another reference than the frame before
-    displacement_label: str = "moved (mm/frame)"
+    displacement_label: str = "moved (mm/frame, log)"
     # the configuration's gravity (m/s^2); an arrow shows it when it is not straight down
     gravity: tuple[float, float] | None = None
 

@@ -168,6 +168,8 @@ def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
     x_right, y = W - m, m // 2
     if force_network != "only":
         bar = colour_bar(colour_by, view)
+        if bar is not None and force_network:  # the discs are faded under the force lines
+            bar = bar._replace(title=f"discs: {bar.title}")
         if bar is not None:
             y = _draw_colour_bar(img, x_right, y, bar, fs)
         elif colour_by in ("contact_mode", "event"):
@@ -184,7 +186,7 @@ def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
         if force_colour:
             _draw_colour_bar(img, x_right, y, force_colour_bar(view), fs)
         else:
-            draw_text(img, x_right, y, f"{view.force_scale:.3g} N", fs, anchor="right")
+            draw_text(img, x_right, y, f"normal force {view.force_scale:.3g} N", fs, anchor="right")
             yl = y + int(1.6 * fs)
             _fill(img, x_right - 3 * fs, yl - force_width / 2, x_right, yl + max(1, force_width / 2),
                   FORCE_LINE)
