@@ -11,7 +11,6 @@ import contextlib
 import math
 import re
 import sys
-import time
 import tomllib
 import warnings
 from pathlib import Path
@@ -104,8 +103,18 @@ def _start(tp, cfg, out: Path, args) -> int:
     print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
           f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
     with _deposition():
-        run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from)
+        run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from,
+                         movie=_run_movie(cfg, out, args), show=args.show)
     return _report(tp, run, cfg, args)
+
+
+def _run_movie(cfg, out: Path, args) -> Path | None:
+    """The movie of `taichi-pile run` (drawn while it steps where a CPU is free: deposit's
+    movie): movies/<run name>.mp4, or the next free name unless --overwrite."""
+    if not cfg.output.movie or args.no_movie:
+        return None
+    path = Path(cfg.output.movie_dir) / f"{out.name}.mp4"
+    return path if getattr(args, "overwrite", False) else _free_path(path)
 
 
 # whether a deposition is running in this process (what Ctrl-C interrupts)
@@ -129,7 +138,9 @@ def cmd_resume(args) -> int:
         return _error("--resume RUN_DIR: takes no CONFIG, --set, --out or --overwrite (the run keeps its own)")
     print(f"taichi-pile: resuming {args.resume} from its checkpoint", file=sys.stderr)
     with _deposition():
-        run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True)
+        cfg = tp.load_run(args.resume, allow_incomplete=True).config
+        run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True,
+                         movie=_run_movie(cfg, Path(args.resume), args), show=args.show)
     return _report(tp, run, run.config, args)
 
 
@@ -143,14 +154,8 @@ def _report(tp, run, cfg, args) -> int:
     print(f"max stability: C = {s['max_stability_index']:.3f}")
     if s.get("stopped_early"):
         print(f"stopped early: {s['stopped_early']}")
-    if cfg.output.movie and not args.no_movie:
-        movie_path = Path(cfg.output.movie_dir) / f"{run.path.name}.mp4"
-        if not getattr(args, "overwrite", False):  # never replace an older movie without a word
-            movie_path = _free_path(movie_path)
-        t0 = time.perf_counter()
-        path = tp.write_movie(run, movie_path, fps=cfg.output.fps, colour_by=cfg.output.colour_by,
-                              force_network=cfg.output.force_network, progress=not args.quiet)
-        print(f"movie:         {path} ({time.perf_counter() - t0:.1f} s)")
+    if getattr(run, "movie", None) is not None:
+        print(f"movie:         {run.movie} (ready {run.movie_after_s:.1f} s after the simulation)")
     return 0
 
 
@@ -179,6 +184,9 @@ def movie_name(args, cfg) -> str:
         parts.append(f"{args.t_from or 0:g}-{'end' if args.t_to is None else format(args.t_to, 'g')}s")
     if args.speed is not None:
         parts.append(f"speed{args.speed:g}")
+    layout = getattr(args, "layout", None)
+    if layout is not None and not (layout == "columns" and len(args.run_dir) == 2):  # not the default
+        parts.append(layout)
     return "_".join(parts) + ".mp4"
 
 
@@ -197,7 +205,7 @@ def cmd_movie(args) -> int:
                               force_network=args.force_network, width=args.width, progress=True,
                               camera=args.camera, follow=args.follow, events=args.events,
                               t_from=args.t_from, t_to=args.t_to, speed=args.speed,
-                              reference_frame=args.reference_frame)
+                              reference_frame=args.reference_frame, layout=args.layout)
     print(path)
     return 0
 
@@ -225,8 +233,20 @@ def cmd_still(args) -> int:
         path = write_still(runs if len(runs) > 1 else runs[0], args.out, time=args.time, width=args.width,
                            colour_by=args.colour_by or runs[0].config.output.colour_by,
                            force_network=args.force_network, frame=args.frame, camera=args.camera,
-                           events=args.events, reference_frame=args.reference_frame)
+                           events=args.events, reference_frame=args.reference_frame, layout=args.layout)
     print(path)
+    return 0
+
+
+def cmd_view(args) -> int:
+    import taichi_pile as tp
+    from .viz.window import view_run
+
+    run = tp.load_run(args.run_dir)
+    view_run(run, width=args.width, colour_by=args.colour_by, time=args.time, screenshot=args.screenshot,
+             camera=args.camera)
+    if args.screenshot:
+        print(args.screenshot)
     return 0
 
 
@@ -293,9 +313,12 @@ def cmd_bench(args) -> int:
 
 
 def _view_arguments(p) -> None:
-    p.add_argument("--camera", default="pile", metavar="pile|all|X0,Y0,X1,Y1",
+    p.add_argument("--camera", default="pile", metavar="pile|all|grow|X0,Y0,X1,Y1",
                    help="pile (default): the final pile fills the frame, an inset shows the drop column; "
-                        "all: the pile and the drop point; or a box in metres")
+                        "all: the pile and the drop point; grow: the pile so far (the framing of the "
+                        "movie `taichi-pile run` draws while it steps); or a box in metres")
+    p.add_argument("--layout", choices=("rows", "columns"),
+                   help="several runs: columns (left and right; the default for two) or rows (stacked)")
     p.add_argument("--events", action="store_true",
                    help="light up the analysed events (analysis.json, written when missing), with "
                         "captions and a timeline")
@@ -320,6 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true", help="replace an existing run directory at --out")
     r.add_argument("--no-movie", action="store_true", help="do not write the movie")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--show", action="store_true",
+                   help="a window that shows the run as it steps (play, pause, step, scrub, click a disc); "
+                        "the command ends when the run is done and the window is closed")
     r.add_argument("--resume", metavar="RUN_DIR", help="go on with an interrupted run from its latest checkpoint")
     r.add_argument("--start-from", metavar="RUN_DIR",
                    help="drop this run's discs onto the final pile of a complete run (layered deposits)")
@@ -359,6 +385,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="frame the final pile tightly (default) or use the movie's frame (--camera)")
     _view_arguments(s)
     s.set_defaults(func=cmd_still)
+
+    v = sub.add_parser("view", help="play a run directory in a window: space play/pause, arrows step, "
+                                    "click or drag the timeline to scrub, click a disc for its id, speed, contacts")
+    v.add_argument("run_dir")
+    v.add_argument("--time", type=float, help="start at the frame nearest this simulated time (s), paused")
+    v.add_argument("--width", type=int, default=960, help="picture width in pixels (default: 960)")
+    v.add_argument("--colour-by", choices=COLOUR_MODES, metavar="MODE",
+                   help="what the discs' colour shows (default: the run's output.colour_by)")
+    v.add_argument("--camera", default="pile", metavar="pile|all|grow|X0,Y0,X1,Y1",
+                   help="the framing, as for movie (default: pile)")
+    v.add_argument("--screenshot", metavar="PNG",
+                   help="save the window's first image to this PNG and close it")
+    v.set_defaults(func=cmd_view)
 
     rp = sub.add_parser("report", help="write RUN_DIR/report.html: movie, stills, time series, analysis, "
                                        "events, parameters, provenance")

@@ -277,6 +277,14 @@ def test_event_highlight_lights_exactly_the_event_discs_in_exactly_its_frames():
     for k, s in enumerate(series):
         plain = tp.render(s, view=base, overlays=False, outline=False)
         shown = tp.render(s, view=lit, events=True, overlays=False, outline=False)
+        # every disc's own colour is greyed, so that the lit ones show whatever the colours round them
+        cam = base.camera
+        x, y = cam.to_pixels(s.position)
+        for i in range(n) if k < 6 else []:  # before the moved discs cover others
+            own, now = plain[int(y[i]), int(x[i])].astype(int), shown[int(y[i]), int(x[i])].astype(int)
+            assert np.ptp(now) <= 0.5 * np.ptp(own) + 2  # far less saturated than its own colour
+        plain = tp.render(s, view=dataclasses.replace(lit, events=EventTrack.from_records([], 0.0, 0.9)),
+                          events=True, overlays=False, outline=False)  # greyed, no event going on
         changed = np.abs(plain.astype(int) - shown).max(axis=2) > 0
         if k in (6, 7, 8):
             cam = base.camera
@@ -293,6 +301,33 @@ def test_event_highlight_lights_exactly_the_event_discs_in_exactly_its_frames():
     # the caption and the timeline are drawn over the frame
     with_text = tp.render(series[7], view=lit, events=True)
     assert not np.array_equal(with_text, tp.render(series[7], view=lit, events=True, overlays=False))
+
+
+def test_the_event_timeline_has_a_time_axis_and_a_cursor_where_the_movie_is():
+    from taichi_pile.viz.overlays import axis_ticks, draw_event_overlays
+
+    assert axis_ticks(0.0, 60.92) == [0, 10, 20, 30, 40, 50, 60]
+    track = EventTrack.from_records(
+        [{"kind": "surface_avalanche", "t_start": 20.0, "t_end": 22.0, "discs": [0]}], 0.0, 60.0)
+    H, W = 720, 1280
+    fs = H // 36
+    blank = np.full((H, W, 3), 250, np.uint8)
+    xs = []
+    for t in (15.0, 45.0):
+        img = blank.copy()
+        draw_event_overlays(img, t, track)
+        dark = img.astype(int).max(axis=2) < 60
+        strip_top = H - max(6, fs // 2 + 2) - 2
+        # the cursor: the dark columns reaching from above the strip into it
+        cols = np.flatnonzero(dark[strip_top - fs // 4] & dark[strip_top + 2])
+        xs.append(cols.mean())
+        # the axis: labels above the strip (0 s ... 60 s), read as dark text in 7 places
+        band = dark[strip_top - 2 * fs:strip_top - fs // 3].any(axis=0)
+        runs = np.count_nonzero(np.diff(band.astype(int)) == 1)
+        assert runs >= 7
+    x0, x1 = fs, W - fs
+    assert xs[0] == pytest.approx(x0 + (x1 - x0) * 15 / 60, abs=2)
+    assert xs[1] == pytest.approx(x0 + (x1 - x0) * 45 / 60, abs=2)
 
 
 def test_side_by_side_holds_the_shorter_run(tmp_path):
@@ -316,6 +351,23 @@ def test_side_by_side_holds_the_shorter_run(tmp_path):
     assert count_frames(out) == len(pos)
     still = iio.imread(write_still([long_run, short_run], tmp_path / "both.png", time=0.5, width=160))
     assert still.shape == (90, 160, 3)
+
+
+def test_two_runs_are_left_and_right_unless_rows_are_asked(tmp_path):
+    pos = heap(8)
+    a, b = write_heap_run(tmp_path / "a", pos, n_frames=4), write_heap_run(tmp_path / "b", pos, n_frames=4)
+    left, right = Scene.of([a, b], 1280, 720).panels  # the default for two runs: columns
+    assert left.top == right.top == 0 and right.left == left.view.camera.width + 4
+    assert left.view.camera.scale == pytest.approx(right.view.camera.scale)
+    top, bottom = Scene.of([a, b], 1280, 720, layout="rows").panels
+    assert top.left == bottom.left == 0 and bottom.top == top.view.camera.height + 4
+    with pytest.raises(MovieError, match="layout"):
+        Scene.of([a, b], 1280, 720, layout="diagonal")
+    # the name of the movie says a layout that is not the default
+    from taichi_pile.cli import build_parser, movie_name
+
+    args = build_parser().parse_args(["movie", str(a.path), str(b.path), "--layout", "rows"])
+    assert movie_name(args, a.config) == "a_vs_b_rows.mp4"
 
 
 def test_slow_motion_holds_stored_frames(run, tmp_path):

@@ -76,6 +76,45 @@ def _fill(img, x0, y0, x1, y1, colour) -> None:
         img[y0:y1, x0:x1] = np.asarray(colour, np.float32).round().astype(np.uint8)
 
 
+def _line(img, p0, p1, width: float, colour) -> None:
+    """A straight line of squares `width` pixels wide from p0 to p1 (pixels, x right, y down)."""
+    n = int(max(abs(p1[0] - p0[0]), abs(p1[1] - p0[1]))) + 1
+    h = max(width / 2, 0.5)
+    for f in np.linspace(0.0, 1.0, n + 1):
+        x, y = p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (p1[1] - p0[1])
+        _fill(img, round(x - h), round(y - h), round(x + h), round(y + h), colour)
+
+
+def tilted(gravity) -> bool:
+    """Whether gravity (gx, gy) is anything but straight down (or none)."""
+    if gravity is None:
+        return False
+    gx, gy = gravity
+    g = math.hypot(gx, gy)
+    return g > 0 and (abs(gx) > 1e-6 * g or gy > 0)
+
+
+def draw_gravity(img, x_right: int, y: int, gravity, fs: int) -> int:
+    """An arrow along gravity under the colour bar at the top right, labelled with its angle
+    from straight down; returns the y below it."""
+    gx, gy = gravity
+    g = math.hypot(gx, gy)
+    ux, uy = gx / g, -gy / g  # on the screen, y grows downwards
+    half = 1.2 * fs
+    cx, cy = x_right - 1.6 * fs, y + half + 2
+    tail, head = (cx - ux * half, cy - uy * half), (cx + ux * half, cy + uy * half)
+    width = max(2, fs // 6)
+    _line(img, tail, head, width, TEXT)
+    for turn in (2.6, -2.6):  # the head's two barbs, about 150 degrees off the shaft
+        c, s = math.cos(turn), math.sin(turn)
+        bx, by = ux * c - uy * s, ux * s + uy * c
+        _line(img, head, (head[0] + 0.5 * fs * bx, head[1] + 0.5 * fs * by), width, TEXT)
+    angle = math.degrees(math.atan2(gx, -gy))  # 0 straight down, positive towards +x
+    draw_text(img, int(cx - abs(ux) * half - 0.6 * fs), int(cy - 0.6 * fs), f"g {angle:+.0f} deg", fs,
+              anchor="right")
+    return int(cy + half + fs // 2)
+
+
 def _nice_length(limit: float) -> float:
     """The largest 1, 2 or 5 x 10^k not above limit."""
     e = math.floor(math.log10(limit))
@@ -129,6 +168,8 @@ def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
     x_right, y = W - m, m // 2
     if force_network != "only":
         bar = colour_bar(colour_by, view)
+        if bar is not None and force_network:  # the discs are faded under the force lines
+            bar = bar._replace(title=f"discs: {bar.title}")
         if bar is not None:
             y = _draw_colour_bar(img, x_right, y, bar, fs)
         elif colour_by in ("contact_mode", "event"):
@@ -139,11 +180,13 @@ def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
                 _fill(img, x_right - fs, y + fs // 4, x_right, y + fs + fs // 4, rgb)
                 y += int(1.4 * fs)
             y += fs // 2
+    if tilted(view.gravity):
+        y = draw_gravity(img, x_right, y, view.gravity, fs)
     if force_network:
         if force_colour:
             _draw_colour_bar(img, x_right, y, force_colour_bar(view), fs)
         else:
-            draw_text(img, x_right, y, f"{view.force_scale:.3g} N", fs, anchor="right")
+            draw_text(img, x_right, y, f"normal force {view.force_scale:.3g} N", fs, anchor="right")
             yl = y + int(1.6 * fs)
             _fill(img, x_right - 3 * fs, yl - force_width / 2, x_right, yl + max(1, force_width / 2),
                   FORCE_LINE)
@@ -174,7 +217,7 @@ def draw_event_overlays(img: np.ndarray, time: float, track, top: int = 0) -> No
         y += int(1.3 * fs)
     if len(active) > 3:
         draw_text(img, W // 2, y, f"+ {len(active) - 3} more", fs)
-    # timeline: the whole run from t_first to t_last
+    # timeline: the whole run from t_first to t_last, with a time axis above it
     h = max(6, fs // 2 + 2)
     y0, x0, x1 = H - h - 2, fs, W - fs
     span = max(track.t_last - track.t_first, 1e-12)
@@ -186,5 +229,36 @@ def draw_event_overlays(img: np.ndarray, time: float, track, top: int = 0) -> No
     for e in track.events:
         a, b = at(e.t_start), at(e.t_end)
         _fill(img, a, y0, max(b, a + 2), y0 + h, EVENT_COLOURS[e.kind])
+    draw_time_axis(img, at, track.t_first, track.t_last, y0, x1 - x0, fs)
     c = int(round(at(min(max(time, track.t_first), track.t_last))))
-    _fill(img, c - 1, y0 - 3, c + 1, y0 + h + 2, TEXT)
+    # the cursor: dark with a light rim and a mark above the strip, so it shows over any colour
+    w = max(2, fs // 8)
+    _fill(img, c - w - 1, y0 - fs // 2 - 1, c + w + 1, y0 + h + 2, CURSOR_RIM)
+    _fill(img, c - w, y0 - fs // 2, c + w, y0 + h + 1, TEXT)
+    for k in range(fs // 3):  # a small triangle pointing down at the strip
+        _fill(img, c - k - w, y0 - fs // 2 - fs // 3 + k - 1, c + k + w, y0 - fs // 2 - fs // 3 + k, TEXT)
+
+
+CURSOR_RIM = (255, 255, 255)
+
+
+def axis_ticks(t0: float, t1: float, n_max: int = 8) -> list[float]:
+    """Round times (1, 2 or 5 x 10^k s apart) in [t0, t1], at most n_max of them."""
+    span = max(t1 - t0, 1e-12)
+    base = 10.0 ** math.floor(math.log10(span / max(n_max - 1, 1)))
+    step = next(m * base for m in (1, 2, 5, 10, 20, 50) if span / (m * base) <= n_max - 1 + 1e-9)
+    first = math.ceil(t0 / step - 1e-9) * step
+    return [round(first + k * step, 12) for k in range(int((t1 - first) / step + 1e-9) + 1)]
+
+
+def draw_time_axis(img, at, t0: float, t1: float, y_strip: int, length: float, fs: int) -> None:
+    """Ticks and their times (s) above the event timeline at y_strip; at(t) gives the pixel x."""
+    lfs = max(9, int(round(0.7 * fs)))
+    width_px = text_size("00.0 s", lfs)[0]
+    ticks = axis_ticks(t0, t1, max(2, min(10, int(length / (2 * width_px)))))
+    for t in ticks:
+        x = int(round(at(t)))
+        _fill(img, x, y_strip - lfs // 3, x + 1, y_strip, TEXT)
+        label = f"{t:g} s"
+        tw, th = text_size(label, lfs)
+        draw_text(img, x - tw // 2, y_strip - lfs // 3 - th, label, lfs)
