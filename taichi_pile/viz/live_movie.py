@@ -82,7 +82,7 @@ class LiveMovie:
         if self.path.suffix.lower() == ".mp4":
             width -= width % 2
         spec = dict(config=config.to_dict(), width=width, height=default_height(width), fps=float(fps),
-                    quality=float(min(quality, 10)), colour_by=colour_by, n_order=n_order)
+                    quality=float(min(quality, 10)), colour_by=colour_by, n_order=n_order, path=str(self.path))
         self.tmp = temporary_next_to(self.path, MovieError)
         ctx = processes.context()
         frames_in, frames_out = ctx.Pipe(duplex=False)
@@ -109,6 +109,8 @@ class LiveMovie:
                 self._process.join(1.0)
                 raise MovieError(f"{self.path}: the movie's process ended unexpectedly "
                                  f"(exit code {self._process.exitcode})") from None
+            if reply[0] == "failed":
+                raise MovieError(reply[1])
             if reply[0] != "done":
                 raise MovieError(f"{self.path}: drawing the movie failed:\n{reply[1]}")
             processes.stop(self._process)
@@ -140,7 +142,7 @@ def _serve(spec: dict, frames_in, ctl, tmp: str) -> None:
         from ..config import Config
         from ..io.snapshot import Snapshot
         from .camera import GrowCamera, View
-        from .movie import _writer
+        from .movie import _Encoder
         from .render import render
 
         cfg = Config.from_dict(spec["config"])
@@ -148,7 +150,7 @@ def _serve(spec: dict, frames_in, ctl, tmp: str) -> None:
         view = View.for_config(cfg, width, height, n_order=spec["n_order"])
         grow = GrowCamera(view, cfg)
         buffer = np.empty((height, width, 3), np.uint8)
-        gen = _writer(Path(tmp), width, height, spec["fps"], spec["quality"])
+        gen = _Encoder(Path(tmp), Path(spec["path"]), width, height, spec["fps"], spec["quality"])
         previous = None
         drawn = 0
 
@@ -182,14 +184,16 @@ def _serve(spec: dict, frames_in, ctl, tmp: str) -> None:
         ctl.send(("done",))
     except (EOFError, OSError):  # the run's end of a pipe is gone: it has given up
         pass
+    except MovieError as exc:  # ffmpeg could not write the movie (a full disk): its one line
+        try:
+            ctl.send(("failed", str(exc)))
+        except OSError:
+            pass
     except BaseException:
         try:
             ctl.send(("error", traceback.format_exc()))
         except OSError:
             pass
     finally:
-        if gen is not None:
-            try:
-                gen.close()
-            except Exception:
-                pass
+        if gen is not None:  # on the way out of a failure: stop ffmpeg
+            gen.kill()
