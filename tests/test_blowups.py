@@ -10,7 +10,7 @@ import pytest
 import taichi_pile as tp
 from conftest import config
 from taichi_pile.experiments import deposition
-from taichi_pile.experiments.deposition import MAX_OVERLAP_RATIO, RunawayError
+from taichi_pile.experiments.deposition import MAX_OVERLAP_RATIO, OVERLAP_WARN, RunawayError
 
 
 def _incomplete(out):
@@ -42,6 +42,20 @@ def test_a_contact_overlapping_beyond_the_limit_stops_the_run(make_sim, tmp_path
                                            r"over the 90 % allowed.*disc 0 and the floor"):
         tp.deposit(cfg, out=out, progress=False, simulation=make_sim(cfg, capacity=1))
     _incomplete(out)
+
+
+def test_a_deep_overlap_below_the_limit_is_said_once_and_the_run_goes_on(make_sim, tmp_path):
+    """A soft disc landing on the floor sinks past half its radius (static 0.45, the landing's
+    overshoot more) but not past 0.9: one warning, and a complete run."""
+    cfg = config(material={"k_n": 72.7, "k_t": 72.7}, dt=1e-4,
+                 deposition={"n_discs": 1, "drop_point": [0.0, 0.016], "final_settle_max": 3.0,
+                             "diameters": {"distribution": "mono", "value": 0.03}},
+                 output={"snapshot_every": 0.05, "movie": False})
+    with pytest.warns(RuntimeWarning, match=r"a contact overlapped by \d+ % of the smaller radius at t = .* "
+                                            r"over 50 % .*raise material.k_n") as caught:
+        run = tp.deposit(cfg, out=tmp_path / "deep", progress=False, simulation=make_sim(cfg, capacity=1))
+    assert run.complete and OVERLAP_WARN < run.summary["max_overlap_ratio"] < MAX_OVERLAP_RATIO
+    assert sum("overlapped by" in str(w.message) for w in caught) == 1
 
 
 def test_the_speed_bound_is_the_fall_from_the_drop_point_and_the_walls_motion():

@@ -32,6 +32,7 @@ import math
 import platform
 import signal
 import time
+import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,6 +57,9 @@ CHECKPOINT = "checkpoint.npz"
 # exploded and stops (the paper run peaks at 0.48; the normal force of a linear spring at 0.9
 # of a radius is far beyond what a pile's weight gives): see docs/validation.md.
 MAX_OVERLAP_RATIO = 0.9
+# Above this fraction the run goes on but says so once: contacts that deep are far from the
+# small overlaps the linear spring stands for (the paper run stays below, at 0.48).
+OVERLAP_WARN = 0.5
 # A disc faster than RUNAWAY_FACTOR times the largest speed the configuration can give it, plus
 # RUNAWAY_MARGIN, has been thrown out by an explosion: the bound is the fall from the drop point
 # to where the disc is (energy) plus the fastest point of any wall (its speed and its turning).
@@ -478,6 +482,7 @@ class _Deposition:
         self.relax_end: int | None = None
         self.relaxed: bool | None = None
         self.settled_at: int | None = None
+        self.overlap_warned = False
         self.wall_before = 0.0  # wall time spent before a resume
         # where the wall time goes (summary.json "profile"); the first advance compiles the kernels
         self.profile = {"first_advance_s": None, "stepping_s": 0.0, "frames_s": 0.0,
@@ -555,6 +560,13 @@ class _Deposition:
         """Stop the run once any contact has overlapped beyond MAX_OVERLAP_RATIO (the running
         maximum, the summary's max_overlap_ratio), naming the contact that overlaps most now."""
         ratio = self.sim.max_overlap_ratio
+        if ratio > OVERLAP_WARN and not self.overlap_warned:
+            self.overlap_warned = True
+            warnings.warn(f"a contact overlapped by {100 * ratio:.0f} % of the smaller radius at t = "
+                          f"{self.sim.time:.4f} s, over {100 * OVERLAP_WARN:.0f} % (the paper run peaks at 48 %; "
+                          f"the run stops above {100 * MAX_OVERLAP_RATIO:.0f} %): the linear spring is far from "
+                          f"small overlaps there; raise material.k_n or lower the drop height",
+                          RuntimeWarning, stacklevel=2)
         if not ratio > MAX_OVERLAP_RATIO:
             return
         snap = self.sim.snapshot()
