@@ -158,3 +158,19 @@ def test_no_eta_from_the_compiling_first_percent_and_the_sweep_has_one():
     text = _eta(time.perf_counter() - 10.0, rows, [None] * 5)
     assert text.startswith("elapsed 00:1") and text.endswith("ETA 00:10")
     assert _eta(time.perf_counter(), {0: {"status": "cached"}}, [None] * 2).endswith("ETA --:--")
+
+
+@pytest.mark.parametrize("changes, note", [
+    ({}, "the paper's parameters reach C = 0.27 safely"),  # the README's run: nothing to act on
+    ({"dt": 1.2e-5}, "consider a smaller dt or gamma_t"),  # worse than the paper's: the remedies
+])
+def test_the_run_time_stability_warning_says_when_the_configuration_is_the_papers_safe_kind(
+        make_sim, changes, note):
+    """Above C = 0.15 a run warns (docs/MODEL.md section 6); for a configuration no worse than
+    the paper's, whose runs reach 0.27 and never stop, it says so instead of naming remedies."""
+    sim = make_sim(config(**changes), capacity=4)
+    sim.add_disc((0.0, 0.5), 0.01)
+    sim.stepper.max_c[None] = 0.2  # as a disc's index after a stretch of stepping
+    with pytest.warns(RuntimeWarning, match=r"reached stability index C = 0\.200 \(> 0\.15") as caught:
+        sim.advance(1)
+    assert note in str(caught[0].message)

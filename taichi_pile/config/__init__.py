@@ -24,12 +24,12 @@ from .containers import CONTAINER_KINDS, DRUM_SIDES, Container
 from .deposition import RAIN_PACKING, SOURCES, Deposition, Diameters
 from .materials import FloorMaterial, Material
 from .numerics import COLOUR_MODES, GEAR_CORRECTORS, INTEGRATORS, KERNEL_MODES, Numerics, Output
-from .rules import check_time_step, warn_worst_case
+from .rules import as_safe_as_the_paper, check_time_step, warn_worst_case
 
 __all__ = [
     "ARCHES", "COLOUR_MODES", "CONTAINER_KINDS", "DRUM_SIDES", "GEAR_CORRECTORS", "INTEGRATORS",
     "KERNEL_MODES", "MAX_DISTANCE", "MAX_MEMORY", "MAX_WALLS", "MAX_WALL_MATERIALS", "MIN_DT",
     "MIN_SEGMENT", "PERIODIC_MIN_CELLS", "RAIN_PACKING", "SOURCES",
     "Config", "ConfigError", "Container", "Deposition", "Diameters", "Domain", "FloorMaterial",
-    "Material", "Numerics", "Output", "StabilityWarning", "Wall", "check_time_step", "warn_worst_case",
+    "Material", "Numerics", "Output", "StabilityWarning", "Wall", "as_safe_as_the_paper", "check_time_step", "warn_worst_case",
 ]

@@ -153,6 +153,12 @@ def warn_worst_case(cfg: Config) -> laws.TimeStepReport:
     return rep
 
 
+def as_safe_as_the_paper(cfg: Config) -> bool:
+    """Whether cfg's worst case (the largest disc among the smallest, all static) is no worse
+    than the paper's own configuration's, whose runs stay below C = 0.27."""
+    return laws.time_step_report(cfg).c_worst <= _paper_worst_case() * (1 + 1e-9)
+
+
 def _paper_worst_case() -> float:
     """The worst-case stability index of the paper's configuration (Config())."""
     from .configuration import Config

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from ..config import Config, warn_worst_case
+from ..config import Config, as_safe_as_the_paper, warn_worst_case
 from ..io.snapshot import Contacts, Snapshot
 from . import arguments, runtime
 from .contacts import ContactTable
@@ -36,6 +36,10 @@ from .stepper import Stepper
 from .walls import WallSet, check_segment
 
 __all__ = ["Simulation", "SimulationError", "StabilityError", "CapacityError"]
+
+# The stability warning's last words for a configuration no worse than the paper's (docs/MODEL.md
+# section 6 asks for the warning above C = 0.15; the paper's runs reach 0.27 and stop never)
+PAPER_SAFE = "the paper's parameters reach C = 0.27 safely, and this configuration's worst case is no worse"
 
 
 @ti.data_oriented
@@ -94,6 +98,7 @@ class Simulation:
         self.cfg = cfg
         self.sizes = TimeStepCheck(cfg)
         self.stepper.set_parameters(cfg.dt, cfg.gravity, np.array(GEAR_COEFFICIENTS[cfg.gear_corrector]))
+        self.stepper.stability_note = (PAPER_SAFE if as_safe_as_the_paper(cfg) else "consider a smaller dt or gamma_t")
         self.materials.set(DISC, cfg.material)
         self.materials.set(FLOOR, cfg.floor_material)
         self.grid.skin[None] = cfg.numerics.skin

@@ -56,6 +56,8 @@ class Stepper:
         self.steps = 0  # the host's step count
         self.warned_c = False  # the stability warning given
         self.lane_threads_fixed: int | None = None
+        # what the stability warning (C > C_WARN) says after the numbers (Simulation sets it)
+        self.stability_note = "consider a smaller dt or gamma_t"
 
     def set_parameters(self, dt: float, gravity, coefficients) -> None:
         self.dt[None] = self.dt_seconds = dt
@@ -488,7 +490,7 @@ class Stepper:
                 warnings.warn(
                     f"disc {int(self.max_c_disc[None])} reached stability index C = {max_c:.3f} "
                     f"(> {C_WARN}, the run stops above {C_REFUSE}) at t = {self.time:.4f} s; "
-                    f"consider a smaller dt or gamma_t",
+                    f"{self.stability_note}",
                     RuntimeWarning,
                     stacklevel=3,
                 )
