@@ -11,7 +11,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "taichi_pile"
 
 # lowest first; a module path is matched by its longest prefix here
 LAYERS = {
-    "laws": 0, "geometry": 0, "io.atomic": 0, "io.toml": 0, "processes": 0,
+    "laws": 0, "geometry": 0, "io.atomic": 0, "io.errors": 0, "io.toml": 0, "processes": 0,
     "config": 1, "progress": 1,
     "io": 2,
     "engine": 3, "analysis": 3,

@@ -1,5 +1,5 @@
 """deposition.source: the point source of the paper, unchanged, and the rained piles' line
-and sieve (experiments/deposition.py release_plan, config Deposition)."""
+and sieve (config/deposition.py release_plan, config Deposition)."""
 
 import math
 

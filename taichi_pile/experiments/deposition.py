@@ -41,6 +41,7 @@ import numpy as np
 
 from ..analysis.timeseries import FILE as TIMESERIES, TimeseriesRecorder
 from ..config import Config
+from ..config.deposition import release_plan  # (also imported from here by tests and examples)
 from ..io import lock
 from ..io.rundir import Run, RunWriter
 from ..io.snapshot import RunError, file_digest
@@ -109,28 +110,6 @@ def escaped(cfg: Config, position: np.ndarray, radius: np.ndarray) -> tuple[np.n
                          np.maximum(c.bottom - position[:, 1], position[:, 1] - top))
         return gap > radius, f"the box with a lid (x in {x:g} +- {c.width / 2:g} m, y in [{c.bottom:g}, {top:g}] m)"
     return np.zeros(len(position), bool), ""
-
-
-def release_plan(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
-    """The diameters and horizontal offsets (from x0) of the discs in drop order (seeded).
-
-    deposition.source = "point": offsets uniform in [-jitter, jitter]; "line": uniform over
-    the rain's width (Deposition.rain_width) centred on x0; "sieve": the triangular density of
-    a pile of that base, apex at x0. The rain has a stream of its own, so the diameters (and
-    a point source's offsets) are the same whatever the source.
-    """
-    dep = cfg.deposition
-    # one stream each, so that disc k does not depend on how many discs follow it
-    sizes, jitter = (np.random.default_rng([cfg.seed, k]) for k in (0, 1))
-    diameters = np.asarray(dep.diameters.sample(dep.n_discs, sizes), dtype=float)
-    offsets = jitter.uniform(-dep.jitter, dep.jitter, size=dep.n_discs)
-    if dep.source != "point":
-        rain, half = np.random.default_rng([cfg.seed, 2]), 0.5 * dep.rain_width()
-        if dep.source == "line":
-            offsets = rain.uniform(-half, half, size=dep.n_discs)
-        else:
-            offsets = rain.triangular(-half, 0.0, half, size=dep.n_discs)
-    return diameters, offsets
 
 
 def steps_of(seconds: float, dt: float) -> int:

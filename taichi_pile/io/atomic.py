@@ -11,6 +11,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from .errors import RunError
+
 
 # the errors of a file system that cannot take a file: full, over a quota, a file over the size
 # limit, read-only, failing. write_atomic raises them as a RunError naming the file.
@@ -80,8 +82,6 @@ def write_atomic(path: Path, write, binary: bool) -> None:
     """Write `path` whole or not at all: write(fh) into a temporary file next to it, fsync,
     rename. A file system that cannot take it (WRITE_ERRNOS: a full disk...) raises a RunError
     naming `path`; the temporary file is removed on every way out."""
-    from .snapshot import RunError  # (snapshot.py imports this module)
-
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")

@@ -13,10 +13,7 @@ from typing import Any
 import numpy as np
 
 from .atomic import write_atomic
-
-
-class RunError(ValueError):
-    """A run directory or frame file is missing, incomplete or corrupt. The message names the file."""
+from .errors import RunError
 
 
 @dataclass

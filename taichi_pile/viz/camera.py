@@ -457,7 +457,7 @@ class View:
         n_order: the discs of the whole run (default: the rough bed's and deposition.n_discs).
         force_scale (N): default 1 (a movie drawn while the run steps shows no forces; the
         one drawn afterwards passes the final state's). The camera is GrowCamera's first."""
-        from ..experiments.deposition import release_plan
+        from ..config.deposition import release_plan
 
         dep = config.deposition
         n = len(config.glued_discs[1]) + dep.n_discs if n_order is None else int(n_order)
