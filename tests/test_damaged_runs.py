@@ -76,6 +76,13 @@ def _command(name: str, run_dir: Path, work: Path):
             print(f"taichi-pile: error: {exc}", file=__import__("sys").stderr)
             return 2
         return 0
+    if name == "timeseries":  # Run.timeseries: the file checked against the manifest's digest
+        try:
+            tp.load_run(d).timeseries
+        except tp.RunError as exc:
+            print(f"taichi-pile: error: {exc}", file=__import__("sys").stderr)
+            return 2
+        return 0
     if name == "Simulation.load":
         try:
             tp.Simulation.load(run_dir / "checkpoint.npz")
@@ -100,9 +107,10 @@ def _command(name: str, run_dir: Path, work: Path):
 # the files a command must read: real damage to one of them must be refused (exit 2)
 MUST_READ = {
     # load_run reads the manifest, the frames, the final state and the summary; timeseries.csv
-    # is read on demand by Run.timeseries (the report's plots), which holds no digest of it
-    # yet, and neither load_run nor movie reads it
+    # is read on demand by Run.timeseries (the report's plots), which checks it against the
+    # digest in the manifest, and neither load_run nor movie reads it
     "load_run": lambda f: f != "timeseries.csv",
+    "timeseries": lambda f: f in ("manifest.json", "timeseries.csv"),
     "movie": lambda f: f not in ("summary.json", "timeseries.csv"),
     "export": lambda f: f == "manifest.json" or f.startswith("frames/"),
     "still": lambda f: f in ("manifest.json", "final.npz"),
@@ -113,7 +121,7 @@ MUST_READ = {
     "resume": lambda f: f == "checkpoint.npz",
     "Simulation.load": lambda f: f == "checkpoint.npz",
 }
-COMPLETE_COMMANDS = ["load_run", "movie", "still", "still-time", "analyze", "export", "start-from"]
+COMPLETE_COMMANDS = ["load_run", "timeseries", "movie", "still", "still-time", "analyze", "export", "start-from"]
 INTERRUPTED_COMMANDS = ["resume", "Simulation.load"]
 
 
@@ -248,6 +256,38 @@ def test_the_movie_helper_process_reports_a_damaged_frame_in_one_line(runs, tmp_
         for _ in frames:
             pass
     assert "\n" not in str(info.value)
+
+
+def test_the_checkpoint_records_the_time_series_of_its_frames_and_resume_checks_it(runs, tmp_path, capsys):
+    """The checkpoint's manifest holds the digest of timeseries.csv as it was then (the header
+    and a row for each frame it lists; rows of later frames may follow). A resume refuses that
+    part damaged, naming the file; with the file deleted it makes those rows again from the
+    frames and ends with the time series of the run never interrupted, byte for byte."""
+    import hashlib
+
+    from taichi_pile.engine.checkpoint import read_extra
+    from test_timeseries import _changed_digit
+
+    manifest = json.loads(str(read_extra(runs[1] / "checkpoint.npz")["deposition"]))["manifest"]
+    digest = manifest["timeseries_digest"]
+    data = (runs[1] / "timeseries.csv").read_bytes()
+    head = data[:digest["bytes"]]
+    assert hashlib.sha256(head).hexdigest() == digest["sha256"]
+    assert head.count(b"\n") == 1 + len(manifest["frames"]) and head.endswith(b"\n")
+    run_dir = tmp_path / "interrupted"
+    shutil.copytree(runs[1], run_dir)
+    path = run_dir / "timeseries.csv"
+    path.write_bytes(_changed_digit(head) + data[len(head):])  # a number of a listed frame's row
+    capsys.readouterr()
+    assert main(["run", "--resume", str(run_dir), "--quiet", "--no-movie"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and f"{path}: damaged" in err, err
+    path.unlink()
+    assert main(["run", "--resume", str(run_dir), "--quiet", "--no-movie"]) == 0
+    assert path.read_bytes() == (runs[0] / "timeseries.csv").read_bytes()
+    resumed = tp.load_run(run_dir)
+    assert resumed.manifest["timeseries_digest"] == tp.load_run(runs[0]).manifest["timeseries_digest"]
+    assert len(resumed.timeseries) == len(resumed.snapshots)
 
 
 def test_resume_refuses_a_listed_frame_deleted_or_changed(runs, capsys):

@@ -79,3 +79,42 @@ def test_a_row_cut_by_a_stop_is_left_out(run, tmp_path):
     from taichi_pile.io.rundir import read_csv_table
 
     assert len(read_csv_table(path)) == len(run.snapshots)
+
+
+def _changed_digit(data: bytes) -> bytes:
+    """data with one digit of its last row changed: the table still reads, with a wrong number."""
+    at = data.rstrip(b"\n").rfind(b"\n") + 1
+    while not data[at:at + 1].isdigit():
+        at += 1
+    digit = data[at:at + 1]
+    return data[:at] + (b"7" if digit != b"7" else b"3") + data[at + 1:]
+
+
+def test_the_manifest_holds_the_digest_and_damage_to_one_byte_is_refused_naming_the_file(run, tmp_path):
+    import hashlib
+    import shutil
+
+    from taichi_pile.io.rundir import read_csv_table
+
+    data = (run.path / "timeseries.csv").read_bytes()
+    assert run.manifest["timeseries_digest"] == {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    assert len(run.timeseries) == len(run.snapshots)  # undamaged: read
+    damaged = tmp_path / "damaged"
+    shutil.copytree(run.path, damaged)
+    path = damaged / "timeseries.csv"
+    for name, text in (("a digit", _changed_digit(data)), ("a row more", data + data[data.rstrip(b"\n").rfind(b"\n") + 1:]),
+                       ("a row less", data[:data.rstrip(b"\n").rfind(b"\n") + 1])):
+        path.write_bytes(text)
+        assert len(read_csv_table(path)) >= len(run.snapshots) - 1, name  # still a readable table
+        loaded = tp.load_run(damaged)  # load_run does not read it: only Run.timeseries does
+        with pytest.raises(tp.RunError) as info:
+            loaded.timeseries
+        message = str(info.value)
+        assert message.startswith(f"{path}: damaged") and "\n" not in message, name
+    path.write_bytes(data)  # put back: read again
+    assert np.array_equal(tp.load_run(damaged).timeseries["time"], run.snapshots.times)
+    # a file remade by `analyze` from the frames (deleted, say) is the one the run wrote
+    path.unlink()
+    write_timeseries(tp.load_run(damaged))
+    assert path.read_bytes() == data
+    assert np.array_equal(tp.load_run(damaged).timeseries["time"], run.snapshots.times)

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import WRITE_ERRNOS, write_failure, write_text_atomic
+from ..io.rundir import TIMESERIES
 from ..io.snapshot import RunError, Snapshot
 from .contacts import contact_modes, coordination
 from .context import PileContext
@@ -41,7 +42,7 @@ from .events import COUNTED_KINDS, EventMerger, EventTracker
 from .packing import packing
 from .repose import fit_angle_of_repose
 
-FILE = "timeseries.csv"
+FILE = TIMESERIES  # RUN_DIR/timeseries.csv (io/rundir.py records its digest)
 COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("time", "s", "time"),
     ("n_discs", "", "discs"),
@@ -133,13 +134,20 @@ class TimeseriesRecorder:
         self._events = 0
 
     def _start(self) -> None:
-        """Write the header (a new run) or cut the file back to `keep` rows (a resume)."""
+        """Write the header (a new run) or cut the file back to `keep` rows (a resume; with
+        the file deleted, those rows are made again from their frames: the same rows, as the
+        digest the checkpoint recorded says, io/rundir.py)."""
         self._started = True
-        lines = read_lines(self.path) if self.keep else []
-        write_text_atomic(self.path, HEADER + "".join(lines[:self.keep]))
+        kept = read_lines(self.path)[:self.keep] if self.keep and self.path.exists() else None
         frames = self.path.parent / "frames"
+        lines = []
         for k in range(self.keep):  # the event state at the checkpoint
-            self._count(Snapshot.from_npz(frames / f"{k:06d}.npz"))
+            snap = Snapshot.from_npz(frames / f"{k:06d}.npz")
+            if kept is None:
+                lines.append(self.line(snap))
+            else:
+                self._count(snap)
+        write_text_atomic(self.path, HEADER + "".join(lines if kept is None else kept))
 
     def _count(self, snap: Snapshot) -> int:
         new = self._tracker.add(snap)

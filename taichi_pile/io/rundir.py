@@ -9,7 +9,11 @@ A run directory holds
     frames/NNNNNN.npz   one compressed frame a snapshot (display precision: float32)
     final.npz       the final state in full precision (float64)
     summary.json    wall time, steps, disc-steps per second, max overlap, discs apart
-    timeseries.csv  one row a frame (analysis/timeseries.py), appended as the frames are written
+    timeseries.csv  one row a frame (analysis/timeseries.py), appended as the frames are written;
+                    the manifest's "timeseries_digest" holds the size and sha256 of the file as it
+                    was at the last checkpoint and, once complete, at the end (a file appended to
+                    as the run goes has no digest before all its rows are in: a checkpoint's
+                    covers the rows of the frames it lists, which a resumed run keeps)
 
 Every file is written to a temporary name in the same directory and renamed into place, so an
 interrupted run never leaves an unreadable frame and never looks complete. With
@@ -17,7 +21,8 @@ background=True a helper process writes the frames and the manifest (io/frame_wr
 the order they are handed over: a manifest never lists a frame that is not on disk.
 
 The reader checks what it reads (a frame's size and SHA-256, the manifest's and summary's
-checksums) and raises a RunError naming a damaged file. Writers hold the directory's lock
+checksums, timeseries.csv's digest when Run.timeseries reads it) and raises a RunError
+naming a damaged file. Writers hold the directory's lock
 (io/lock.py).
 frame_hook: called as hook(frame_path, arrays) after each frame is written, in the process
 that writes it (the time series' recorder: this layer only hands it the arrays).
@@ -35,10 +40,11 @@ import numpy as np
 
 from .atomic import write_json_atomic
 from .frame_writer import FrameWorker, SyncFiles
-from .snapshot import RunError, Snapshot, write_npz
+from .snapshot import RunError, Snapshot, file_digest, write_npz
 
 RUN_FORMAT = "taichi-pile-run"
 RUN_FORMAT_VERSION = 1
+TIMESERIES = "timeseries.csv"  # its rows: analysis/timeseries.py
 
 
 class RunWriter:
@@ -75,6 +81,9 @@ class RunWriter:
         writer = cls.__new__(cls)
         writer.path = Path(path)
         writer.manifest = dict(manifest)
+        check_timeseries(writer.path / TIMESERIES, manifest.get("timeseries_digest"), whole=False,
+                         remedy="; delete it and resume again: the rows of the frames the checkpoint "
+                                "lists are made again from those frames")
         writer.manifest_every = manifest_every
         writer.files = FrameWorker(hook=frame_hook) if background else SyncFiles(hook=frame_hook)
         writer._write_manifest()
@@ -93,9 +102,13 @@ class RunWriter:
 
     def drain(self) -> None:
         """Wait until every frame handed over is on disk (raises a failure to write one);
-        the manifest then holds the size and checksum of each."""
+        the manifest then holds the size and checksum of each, and of timeseries.csv, whose
+        rows the frame hook has then appended for every one of those frames."""
         self.files.drain()
         self._record_digests()
+        path = self.path / TIMESERIES
+        if path.is_file():
+            self.manifest["timeseries_digest"] = file_digest(path)
 
     def _record_digests(self) -> None:
         """Each frame's size and SHA-256 into its manifest entry, once its writer has reported
@@ -226,11 +239,40 @@ class Run:
     def timeseries(self) -> np.ndarray:
         """timeseries.csv as a numpy structured array, a row a frame: run.timeseries["time"],
         run.timeseries["kinetic_energy"], ... (the columns: analysis/timeseries.py). Counts are
-        integers, the rest float64 (NaN where a measure has no value, e.g. no pile yet)."""
-        return read_csv_table(self.path / "timeseries.csv")
+        integers, the rest float64 (NaN where a measure has no value, e.g. no pile yet).
+        Read on demand, not by load_run, and checked against the digest the manifest recorded
+        (a damaged file raises a RunError naming it)."""
+        path = self.path / TIMESERIES
+        check_timeseries(path, self.manifest.get("timeseries_digest"), whole=self.complete)
+        return read_csv_table(path)
 
     def __repr__(self) -> str:
         return f"Run({str(self.path)!r}, frames={len(self.snapshots)}, complete={self.complete})"
+
+
+def check_timeseries(path: Path, digest: dict[str, Any] | None, whole: bool, remedy: str = "") -> None:
+    """Raise a RunError naming `path` (a run's timeseries.csv) if it is not what `digest` (the
+    manifest's timeseries_digest: size and SHA-256) says. whole: the file must be exactly that
+    (a complete run); else the digest covers its first `bytes` bytes, the rows up to the last
+    checkpoint, and a run that went on since has appended more. Without a digest (a run made
+    before runs recorded one, or a file written by `analyze`) or a file there is nothing to
+    check (read_csv_table names a missing file)."""
+    if digest is None:
+        return
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise RunError(f"{path}: cannot be read ({exc})") from None
+    size = int(digest["bytes"])
+    if len(data) < size or (whole and len(data) != size):
+        why = f"{len(data)} bytes, {size} when the run recorded it"
+    elif hashlib.sha256(data[:size]).hexdigest() != digest["sha256"]:
+        why = "its content does not match the sha256 that manifest.json recorded"
+    else:
+        return
+    raise RunError(f"{path}: damaged ({why}){remedy}")
 
 
 def _canonical_digest(data: dict) -> str:
@@ -272,6 +314,10 @@ def _check_manifest(manifest: dict, mpath: Path) -> None:
         raise bad("config is not a table")
     if not isinstance(manifest.get("final", "final.npz"), str):
         raise bad("final is not a file name")
+    digest = manifest.get("timeseries_digest", {"bytes": 0, "sha256": ""})
+    if not (isinstance(digest, dict) and isinstance(digest.get("bytes"), int) and not isinstance(digest["bytes"], bool)
+            and digest["bytes"] >= 0 and isinstance(digest.get("sha256"), str)):
+        raise bad("timeseries_digest is not a size and a sha256")
 
 
 def load_run(path: str | Path, allow_incomplete: bool = False) -> Run:
