@@ -375,3 +375,80 @@ def test_slow_motion_holds_stored_frames(run, tmp_path):
     assert count_frames(out) == 21  # 0.2 s at 0.1x and 10 frames a second
     scene = Scene.of(run, WIDTH)
     assert [scene.panels[0].index_at(t) for t in scene.schedule(0.1, 0.3, 0.1, 10)[::5]] == [1, 1, 2, 2, 3]
+
+
+def test_under_lit_events_the_colour_bar_shows_the_greyed_colours_the_discs_have():
+    """events=True over drop-order colours greys every disc; the bar beside them must show
+    those greyed colours (its ramp read pixel by pixel), not the full ones, and a disc of the
+    lowest order has the colour of the bar's bottom."""
+    from taichi_pile.viz.overlays import colour_bar_ramp
+
+    pos = heap(10, 4)
+    n = len(pos)
+    snap = make_snapshot(pos, [R] * n, time=0.5, order=np.arange(n))
+    track = EventTrack.from_records(
+        [{"kind": "surface_avalanche", "t_start": 0.4, "t_end": 0.6, "discs": [n - 1]}], 0.0, 1.0)
+    base = View.for_run([snap], 640, 360)
+    lit = dataclasses.replace(base, events=track)
+    x0, y0, x1, y1 = colour_bar_ramp(360, 640)
+    column = slice(x0 + 1, x1 - 1)  # inside the bar's frame
+    table = colours.lut(colours.ORDER_LUT)
+    full = table[np.linspace(255, 0, y1 - y0).astype(int)]
+    grey = colours.greyed(table)[np.linspace(255, 0, y1 - y0).astype(int)]
+    assert np.abs(full - grey).max() > 60  # the two ramps are far apart: the test can tell them
+    shown = tp.render(snap, view=lit, events=True, outline=False).astype(float)
+    plain = tp.render(snap, view=base, outline=False).astype(float)
+    for img, ramp in ((shown, grey), (plain, full)):
+        bar = img[y0:y1, column]
+        assert np.abs(bar - ramp[:, None, :]).max() <= 1.0
+    cam = base.camera
+    x, y = cam.to_pixels(snap.position[:1])
+    assert np.abs(shown[int(y[0]), int(x[0])] - shown[y1 - 1, x0 + 2]).max() <= 1.0  # disc 0 = the bar's bottom
+    # the event's own colour is not greyed, and colour_by="event" keeps its legend's full colours
+    xe, ye = cam.to_pixels(snap.position[n - 1:])
+    assert np.abs(shown[int(ye[0]), int(xe[0])] - EVENT_COLOURS["surface_avalanche"]).max() <= 1.0
+    event_mode = tp.render(snap, view=lit, colour_by="event", outline=False)
+    assert np.abs(event_mode.astype(float) - EVENT_COLOURS["crater"]).max(axis=2).min() <= 1.0
+
+
+def test_the_movie_timeline_and_the_report_figures_draw_each_event_kind_in_one_colour():
+    """One event of every kind: the colour of its mark on the movie's timeline strip (pixels)
+    is the colour of its kind in the report's event timeline and size figures."""
+    from taichi_pile.analysis import COUNTED_KINDS, EVENT_KINDS
+    from taichi_pile.viz.figures import new_axes, plot_event_sizes, plot_event_timeline
+    from taichi_pile.viz.overlays import draw_event_overlays
+
+    records = [{"kind": k, "t_start": 10.0 * m + 2, "t_end": 10.0 * m + 6, "discs": [0, 1], "size": 2}
+               for m, k in enumerate(EVENT_KINDS)]
+    track = EventTrack.from_records(records, 0.0, 60.0)
+    H, W = 720, 1280
+    img = np.full((H, W, 3), 250, np.uint8)
+    draw_event_overlays(img, 59.0, track)  # the cursor far from every event
+    fs = H // 36
+    h = max(6, fs // 2 + 2)
+    row, x0, x1 = H - h - 2 + h // 2, fs, W - fs
+    movie = {}
+    for e in records:
+        x = int(round(x0 + (x1 - x0) * 0.5 * (e["t_start"] + e["t_end"]) / 60.0))
+        movie[e["kind"]] = tuple(int(v) for v in img[row, x])
+    ax = new_axes()
+    plot_event_timeline(records, ax)
+    timeline = {c.get_label().split(" (")[0]: c.get_facecolor()[0][:3] for c in ax.collections}
+    ax = new_axes()
+    plot_event_sizes(records, ax)
+    sizes = {ln.get_label().split(" (")[0].replace(" ", "_"): to_rgb(ln.get_color()) for ln in ax.get_lines()}
+    assert set(timeline) == set(sizes) == set(EVENT_KINDS)
+    for kind in COUNTED_KINDS:
+        for figure in (timeline, sizes):
+            assert tuple(int(round(255 * v)) for v in figure[kind]) == movie[kind], kind
+    assert len({movie[k] for k in COUNTED_KINDS}) == len(COUNTED_KINDS)  # one colour a kind
+    # "other" is not lit in a movie: the strip shows its own background there; the figures
+    # draw it in a colour of its own
+    assert movie["other"] == (225, 225, 220)
+    assert tuple(int(round(255 * v)) for v in timeline["other"]) not in set(movie.values())
+
+
+def to_rgb(colour):
+    from matplotlib.colors import to_rgb as rgb
+
+    return rgb(colour)

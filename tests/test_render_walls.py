@@ -310,3 +310,87 @@ def test_figures_draw_the_walls_and_no_floor_without_it():
     closest = a + np.dot(snap.position[1] - a, u) * u
     assert np.allclose(seg[0], snap.position[1]) and np.allclose(seg[1], closest)
     assert not any(isinstance(c, PolyCollection) for c in ax.collections)
+
+
+# ---- the mark on a turning drum --------------------------------------------------------------
+
+
+def _mark_centroid(img, cam):
+    """The world point (m) at the middle of the DRUM_MARK pixels of a frame, and their count."""
+    from taichi_pile.viz.colours import DRUM_MARK
+
+    rows, cols = np.nonzero(np.abs(img.astype(float) - np.asarray(DRUM_MARK)).max(axis=2) <= 30)
+    if len(rows) == 0:
+        return None, 0
+    x = cam.x0 + (cols.mean() + 0.5) / cam.scale
+    y = cam.y1 - (rows.mean() + 0.5) / cam.scale
+    return np.array([x, y]), len(rows)
+
+
+@pytest.fixture(scope="module")
+def turning_drum(tmp_path_factory, _sim_pool):
+    """A drum of 0.25 m turning clockwise at 2 rad/s with two discs in it, run by the engine."""
+    from conftest import config, pooled_sim
+
+    cfg = config(container={"kind": "drum", "radius": 0.25, "omega": -2.0, "centre": [0.0, 0.3], "segments": 36},
+                 deposition={"n_discs": 2, "drop_point": [0.0, 0.3], "interval": 0.05, "jitter": 0.0,
+                             "final_settle_max": 0.4, "diameters": {"distribution": "mono", "value": 0.03}},
+                 output={"snapshot_every": 0.05, "movie": False})
+    return tp.deposit(cfg, out=tmp_path_factory.mktemp("drum") / "drum", progress=False,
+                      simulation=pooled_sim(_sim_pool, cfg, 2))
+
+
+def test_a_turning_drum_carries_a_mark_that_turns_with_it(turning_drum, tmp_path):
+    """The mark is fixed to the rim: between two frames it turns by omega (t_b - t_a) about the
+    drum's centre (clockwise here, omega < 0), in the movie's frames and the stills; in the
+    drum's own frame it stands still."""
+    run = turning_drum
+    cfg = run.config
+    centre, omega = np.asarray(cfg.container.centre), cfg.container.omega
+    scene = Scene.of(run, 640, 360, camera="all")
+    cam = scene.panels[0].view.camera
+    times = run.snapshots.times
+    a, b = 1, len(times) - 1
+    turn = omega * (times[b] - times[a])
+    assert abs(turn) > 0.5  # a large turn, so that a mark left behind would show
+    (pa, na), (pb, nb) = (_mark_centroid(scene.frame(times[k], colour_by="fixed", overlays=False), cam)
+                          for k in (a, b))
+    assert na > 20 and nb > 20
+    c, s = math.cos(turn), math.sin(turn)
+    rel = pa - centre
+    expected = centre + np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
+    assert np.hypot(*(pb - expected)) * cam.scale <= 1.5  # within a pixel or two
+    assert np.hypot(*(pa - centre)) == pytest.approx(cfg.container.radius, rel=0.02)  # on the rim
+    # where the engine put the drum's first vertex (its wall k = len(cfg.walls)): the mark's point
+    first = run.snapshots[b].walls[len(cfg.walls), :2]
+    assert np.hypot(*(pb - first)) * cam.scale <= 1.5
+    # a still shows it too
+    still = iio.imread(write_still(run, tmp_path / "drum.png", width=320))
+    assert _mark_centroid(still, View.for_pile(run, 320).camera)[1] > 5
+    # in the drum's frame the drum stands still, and its mark with it
+    held = Scene.of(run, 640, 360, camera="all", reference_frame="drum")
+    hcam = held.panels[0].view.camera
+    qa, qb = (_mark_centroid(held.frame(times[k], colour_by="fixed", overlays=False), hcam)[0] for k in (a, b))
+    assert np.hypot(*(qa - qb)) * hcam.scale <= 1.5
+
+
+def test_a_container_that_does_not_turn_has_no_mark(turning_drum, tmp_path):
+    """The same frames under a drum of omega = 0 and a box: not one DRUM_MARK pixel."""
+    from taichi_pile.viz.camera import DrumMark
+
+    run = turning_drum
+    still_drum = run.config.replace(container={"omega": 0.0})
+    box = run.config.replace(container={"kind": "box", "width": 0.6, "height": 0.3, "x": 0.0})
+    assert DrumMark.of(run.config) == DrumMark((0.0, 0.3), 0)
+    for name, cfg in (("still drum", still_drum), ("box", box)):
+        assert DrumMark.of(cfg) is None, name
+        path = tmp_path / name.replace(" ", "_")
+        writer = RunWriter(path, {"config": cfg.to_dict()})
+        for snap in run.snapshots:
+            writer.add_frame(snap)
+        writer.finish(run.final, {"wall_time": 0.0})
+        other = tp.load_run(path)
+        scene = Scene.of(other, 640, 360, camera="all")
+        img = scene.frame(other.snapshots.times[-1], colour_by="fixed", overlays=False)
+        assert _mark_centroid(img, scene.panels[0].view.camera)[1] == 0, name
+        assert np.sum(np.abs(img.astype(float) - np.asarray(WALL)).max(axis=2) <= 2) > 200  # the walls are drawn

@@ -188,6 +188,38 @@ def drum_frame(reference_frame, config=None, drum=None, where: str = "the run") 
     return frame
 
 
+@dataclass(frozen=True)
+class DrumMark:
+    """A mark fixed to a turning drum's rim, so that a movie shows the drum turn (a polygon of
+    many sides looks the same at every angle): the start point of wall `wall` of each
+    snapshot, the vertex of the drum's first side, drawn as a short radial tick across the rim
+    about `centre` (the drum's centre, m, in the lab).
+
+    The point is read from the snapshot's walls, which hold every wall where the engine put it
+    at the snapshot's time (engine/walls.py: turned by omega (t - t0) counter-clockwise about
+    the centre, t0 the time the drum was added, a negative omega clockwise), so that the mark
+    turns exactly as the drum did in the run, whatever its start time and sense of turning."""
+
+    centre: tuple[float, float]
+    wall: int
+
+    @classmethod
+    def of(cls, config) -> "DrumMark | None":
+        """The mark of a configuration's container of kind "drum" with omega != 0 (its sides
+        follow cfg.walls in the simulation's wall order, config.all_walls), else None."""
+        container = getattr(config, "container", None)
+        if getattr(container, "kind", "none") != "drum" or not getattr(container, "omega", 0.0):
+            return None
+        centre = container.drum_centre(config.deposition.drop_point)
+        return cls((float(centre[0]), float(centre[1])), len(getattr(config, "walls", ())))
+
+    def point(self, snap: Snapshot) -> np.ndarray | None:
+        """Where the mark is in the snapshot (m), or None if it has no such wall present."""
+        if self.wall >= len(snap.walls) or not snap.wall_active[self.wall]:
+            return None
+        return np.asarray(snap.walls[self.wall, :2], np.float64)
+
+
 def wall_box(snaps: Sequence[Snapshot]) -> tuple[np.ndarray, np.ndarray] | None:
     """Low and high corners (m) of the walls present in any of the snapshots, or None."""
     pts = [s.walls[s.wall_active].reshape(-1, 2) for s in snaps if len(s.walls)]
@@ -383,6 +415,8 @@ class View:
     displacement_label: str = "moved (mm/frame, log)"
     # the configuration's gravity (m/s^2); an arrow shows it when it is not straight down
     gravity: tuple[float, float] | None = None
+    # the mark on a turning drum's rim (the configuration's drum with omega != 0), or None
+    drum_mark: DrumMark | None = None
 
     @classmethod
     def for_snapshots(cls, final: Snapshot, width: int = 1280, height: int | None = None,
@@ -446,7 +480,7 @@ class View:
         gravity = None if config is None else tuple(float(v) for v in config.gravity)
         return cls(cam, int(n_order), float(speed_max), (r_lo, max(r_hi, r_lo * (1 + 1e-9))),
                    (1e-3 * diameter, diameter), float(force_scale), rotation, reference=reference,
-                   gravity=gravity)
+                   gravity=gravity, drum_mark=None if config is None else DrumMark.of(config))
 
     @classmethod
     def for_config(cls, config, width: int = 1280, height: int | None = None, n_order: int | None = None,
@@ -472,7 +506,7 @@ class View:
         view = cls(Camera.framing((0.0, 0.0), (1.0, 1.0), width, height), max(n, 1),
                    float(math.sqrt(2.0 * g * max(dep.drop_point[1], 1e-6))),
                    (r_lo, max(r_hi, r_lo * (1 + 1e-9))), (1e-3 * diameter, diameter), scale, rotation,
-                   gravity=tuple(float(v) for v in config.gravity))
+                   gravity=tuple(float(v) for v in config.gravity), drum_mark=DrumMark.of(config))
         return view
 
     @classmethod
@@ -559,4 +593,4 @@ class View:
         view = cls.for_snapshots(final, width, max(height, 2), None, (), force_scale, show_rotation,
                                  (), movie.reference)
         return dataclasses.replace(view, n_order=movie.n_order, radius_range=movie.radius_range,
-                                   speed_max=movie.speed_max)
+                                   speed_max=movie.speed_max, drum_mark=movie.drum_mark)

@@ -22,6 +22,7 @@ FLOOR = (150.0, 146.0, 138.0)
 TEXT = (25, 25, 25)
 FIXED_COLOUR = (74.0, 123.0, 183.0)
 WALL = (52.0, 48.0, 44.0)  # wall segments, at every frame where they are
+DRUM_MARK = (225.0, 30.0, 45.0)  # the tick on a turning drum's rim (render.drum_mark_segment)
 FROZEN_DISC = (96.0, 96.0, 96.0)  # a glued (frozen) disc, whatever the colour mode
 CONTACT_COLOURS = {  # contact_mode legend: (label, RGB)
     "sliding": (214.0, 69.0, 65.0),
@@ -43,12 +44,30 @@ def greyed(fills: np.ndarray) -> np.ndarray:
     """Disc colours ((N, 3)) taken EVENT_GREY of the way to EVENT_BASE."""
     return (np.asarray(fills, np.float32) * (1 - EVENT_GREY)
             + np.asarray(EVENT_BASE, np.float32) * EVENT_GREY).astype(np.float32)
-EVENT_COLOURS = {  # the kinds of analysis.events.COUNTED_KINDS, lit up while they happen
+
+
+# The one definition of the event kinds' colours: the movie lights up the kinds of
+# analysis.events.COUNTED_KINDS in these while they happen and marks them on its timeline, and
+# the report's event figures (viz/figures.py) draw each kind in the same colour, so that a
+# reader matches the two by eye. "other" is detected but neither counted nor lit up in a movie;
+# the figures draw it in OTHER_EVENT_COLOUR.
+EVENT_COLOURS = {
     "surface_avalanche": (230.0, 85.0, 20.0),
     "internal_landslide": (190.0, 20.0, 160.0),
     "internal_rearrangement": (0.0, 160.0, 170.0),
     "crater": (240.0, 190.0, 0.0),
 }
+OTHER_EVENT_COLOUR = (130.0, 130.0, 130.0)
+
+
+def event_colour(kind: str) -> tuple[float, float, float]:
+    """The RGB (0..255) of an event kind (OTHER_EVENT_COLOUR for "other")."""
+    return EVENT_COLOURS.get(kind, OTHER_EVENT_COLOUR)
+
+
+def matplotlib_colour(rgb) -> tuple[float, float, float]:
+    """An RGB of 0..255 as matplotlib takes it (0..1)."""
+    return tuple(float(v) / 255.0 for v in rgb)
 FADE = 0.75  # how far discs fade towards the background under a force network
 
 # colour tables by name: a matplotlib colour map, or "displacement" and "photoelastic" (made here)

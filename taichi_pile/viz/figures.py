@@ -20,6 +20,7 @@ import numpy as np
 from ..analysis import EVENT_KINDS, ReposeFit, aggregate, fit_angle_of_repose
 from ..io.atomic import publish, temporary_next_to, write_failure
 from ..io.snapshot import Snapshot
+from .colours import event_colour, matplotlib_colour
 
 FIGURE_FORMATS = (".png", ".pdf", ".svg")
 
@@ -269,14 +270,16 @@ def plot_angle_fit(snap: Snapshot, ax, title: str | None = None) -> ReposeFit:
 
 
 def plot_event_timeline(events: list[dict[str, Any]], ax) -> None:
-    """The events (analyze_run's list) against time, one line a kind, marker area ~ size."""
+    """The events (analyze_run's list) against time, one line a kind, marker area ~ size; each
+    kind in its colour of viz/colours.py, the movie's (its timeline strip and lit discs)."""
     for k, kind in enumerate(EVENT_KINDS):
         ev = [e for e in events if e["kind"] == kind]
         if not ev:
             continue
         t = [0.5 * (e["t_start"] + e["t_end"]) for e in ev]
         sz = [e["size"] for e in ev]
-        ax.scatter(t, [k] * len(t), s=8 + 6 * np.asarray(sz, dtype=float), alpha=0.5, label=f"{kind} ({len(ev)})")
+        ax.scatter(t, [k] * len(t), s=8 + 6 * np.asarray(sz, dtype=float), alpha=0.5, label=f"{kind} ({len(ev)})",
+                   color=matplotlib_colour(event_colour(kind)))
     ax.set_yticks(range(len(EVENT_KINDS)))
     ax.set_yticklabels([k.replace("_", " ") for k in EVENT_KINDS])
     ax.set_xlabel("time (s)")
@@ -284,13 +287,15 @@ def plot_event_timeline(events: list[dict[str, Any]], ax) -> None:
 
 
 def plot_event_sizes(events: list[dict[str, Any]], ax) -> None:
-    """How many events of each kind had each size (discs), on log-log axes."""
+    """How many events of each kind had each size (discs), on log-log axes, each kind in its
+    colour of viz/colours.py (the movie's)."""
     for kind in EVENT_KINDS:
         sizes = np.array([e["size"] for e in events if e["kind"] == kind], dtype=int)
         if len(sizes) == 0:
             continue
         values, counts = np.unique(sizes, return_counts=True)
-        ax.loglog(values, counts, "o-", ms=4, lw=0.8, label=f"{kind.replace('_', ' ')} ({len(sizes)})")
+        ax.loglog(values, counts, "o-", ms=4, lw=0.8, label=f"{kind.replace('_', ' ')} ({len(sizes)})",
+                  color=matplotlib_colour(event_colour(kind)))
     ax.set_xlabel("event size (discs moved)")
     ax.set_ylabel("number of events")
     ax.set_title("event sizes")

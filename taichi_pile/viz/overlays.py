@@ -15,7 +15,7 @@ import numpy as np
 from ..io.snapshot import Snapshot
 from .camera import View
 from .colours import (CONTACT_COLOURS, EVENT_COLOURS, FORCE_LINE, TEXT, ColourBar, colour_bar,
-                      force_colour_bar, lut)
+                      event_colour, force_colour_bar, greyed, lut)
 
 _ATLAS_CHARS = "".join(chr(c) for c in range(32, 127))
 
@@ -124,12 +124,33 @@ def _nice_length(limit: float) -> float:
     return 10**e
 
 
-def _draw_colour_bar(img, x_right, y, bar: ColourBar, fs) -> int:
-    """Vertical colour bar (high at the top) with a title; returns the y below it."""
+def font_size(height: int) -> int:
+    """The overlays' text size (pixels) in a frame `height` pixels tall."""
+    return max(9, int(round(height / 36)))
+
+
+def _bar_size(height: int, fs: int) -> tuple[int, int]:
+    """A colour bar's ramp width and height (pixels)."""
+    return max(6, int(0.7 * fs)), max(24, int(height * 0.22))
+
+
+def colour_bar_ramp(height: int, width: int) -> tuple[int, int, int, int]:
+    """The pixel box (x0, y0, x1, y1) of the colour ramp of the first colour bar, the one at
+    the top right under its title (what draw_overlays draws there in a frame of this size)."""
+    fs = font_size(height)
+    bw, bh = _bar_size(height, fs)
+    x1, y0 = width - fs, fs // 2 + int(1.4 * fs)
+    return x1 - bw, y0, x1, y0 + bh
+
+
+def _draw_colour_bar(img, x_right, y, bar: ColourBar, fs, grey: bool = False) -> int:
+    """Vertical colour bar (high at the top) with a title; returns the y below it. grey: the
+    ramp greyed as the discs are under lit events (colours.greyed), so that the bar shows the
+    colours the discs really have."""
     draw_text(img, x_right, y, bar.title, fs, anchor="right")
     y += int(1.4 * fs)
-    bw, bh = max(6, int(0.7 * fs)), max(24, int(img.shape[0] * 0.22))
-    table = lut(bar.lut)
+    bw, bh = _bar_size(img.shape[0], fs)
+    table = greyed(lut(bar.lut)) if grey else lut(bar.lut)
     ramp = table[np.linspace(255, 0, bh).astype(int)]
     H, W = img.shape[:2]
     x0 = x_right - bw
@@ -145,14 +166,17 @@ def _draw_colour_bar(img, x_right, y, bar: ColourBar, fs) -> int:
 
 
 def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
-                  force_network, force_colour: bool = False, force_width: float = 2.0) -> None:
+                  force_network, force_colour: bool = False, force_width: float = 2.0,
+                  grey: bool = False) -> None:
     """Time stamp and scale bar (top left), colour bar or legend and force scale (top right).
 
     force_width: the width (pixels) of a force line at the view's force scale, for the legend.
+    grey: the discs' colours are greyed under lit events (render(events=True) over another
+    colouring): the colour bar or legend shows them greyed too, and its title says so.
     """
     cam = view.camera
     H, W = img.shape[:2]
-    fs = max(9, int(round(H / 36)))
+    fs = font_size(H)
     m = fs
     draw_text(img, m, m // 2, f"t = {snap.time:.2f} s", fs)
     # scale bar
@@ -168,13 +192,18 @@ def draw_overlays(img: np.ndarray, snap: Snapshot, view: View, colour_by: str,
     x_right, y = W - m, m // 2
     if force_network != "only":
         bar = colour_bar(colour_by, view)
+        grey = grey and colour_by != "event"  # the event mode's own colours are not greyed
+        if bar is not None and grey:
+            bar = bar._replace(title=f"{bar.title}, greyed")
         if bar is not None and force_network:  # the discs are faded under the force lines
             bar = bar._replace(title=f"discs: {bar.title}")
         if bar is not None:
-            y = _draw_colour_bar(img, x_right, y, bar, fs)
+            y = _draw_colour_bar(img, x_right, y, bar, fs, grey)
         elif colour_by in ("contact_mode", "event"):
             legend = CONTACT_COLOURS if colour_by == "contact_mode" else \
                 {k.replace("_", " "): v for k, v in EVENT_COLOURS.items()}
+            if grey:
+                legend = {name: tuple(greyed(np.asarray([rgb]))[0]) for name, rgb in legend.items()}
             for name, rgb in legend.items():
                 draw_text(img, x_right - 2 * fs, y, name, fs, anchor="right")
                 _fill(img, x_right - fs, y + fs // 4, x_right, y + fs + fs // 4, rgb)
@@ -212,7 +241,7 @@ def draw_event_overlays(img: np.ndarray, time: float, track, top: int = 0) -> No
         text = e.caption
         tw, _ = text_size(text, fs)
         x = (W - tw) // 2
-        _fill(img, x - fs, y + fs // 4, x - fs // 3, y + fs, EVENT_COLOURS[e.kind])
+        _fill(img, x - fs, y + fs // 4, x - fs // 3, y + fs, event_colour(e.kind))
         draw_text(img, x, y, text, fs)
         y += int(1.3 * fs)
     if len(active) > 3:
@@ -228,7 +257,7 @@ def draw_event_overlays(img: np.ndarray, time: float, track, top: int = 0) -> No
 
     for e in track.events:
         a, b = at(e.t_start), at(e.t_end)
-        _fill(img, a, y0, max(b, a + 2), y0 + h, EVENT_COLOURS[e.kind])
+        _fill(img, a, y0, max(b, a + 2), y0 + h, event_colour(e.kind))
     draw_time_axis(img, at, track.t_first, track.t_last, y0, x1 - x0, fs)
     c = int(round(at(min(max(time, track.t_first), track.t_last))))
     # the cursor: dark with a light rim and a mark above the strip, so it shows over any colour

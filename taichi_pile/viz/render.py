@@ -13,7 +13,7 @@ import numpy as np
 from ..engine.runtime import ensure_init
 from ..io.snapshot import Snapshot
 from .camera import Camera, Inset, RenderError, View, contact_ends, drawn_contacts
-from .colours import (greyed, BACKGROUND, FADE, FIXED_COLOUR, FLOOR, FORCE_LINE, FORCE_LUT, INSET_BACKGROUND,
+from .colours import (greyed, BACKGROUND, DRUM_MARK, FADE, FIXED_COLOUR, FLOOR, FORCE_LINE, FORCE_LUT, INSET_BACKGROUND,
                       INSET_FRAME, ROTATION_LINE, WALL, check_colour_by, disc_colours, map_to_lut)
 from .overlays import draw_event_overlays, draw_label, draw_overlays, draw_text
 from .raster import Backdrop, DiscRows, SegmentRows, rasterise
@@ -23,6 +23,8 @@ OUTLINE_DARK = 0.6
 WALL_WIDTH = 0.6  # a wall's line width, in smallest disc radii (View.radius_range)
 WALL_MIN_PX = 2.0  # ... and at least this many pixels
 NO_FLOOR = 1e9  # Backdrop.floor_y of a frame without the floor: below every pixel row
+DRUM_MARK_LENGTH = 0.12  # the tick on a turning drum's rim, in drum radii ...
+DRUM_MARK_MIN_PX = 8.0  # ... and at least this many pixels
 
 
 def check_force_network(force_network) -> None:
@@ -80,6 +82,31 @@ def wall_segments(snap: Snapshot, view: View, camera: Camera | None = None) -> S
     return SegmentRows.between(ax, ay, bx, by, np.full(len(w), 0.5 * width), WALL)
 
 
+def drum_mark_segment(snap: Snapshot, view: View, camera: Camera | None = None) -> SegmentRows:
+    """The view's mark on a turning drum (camera.DrumMark) where the drum has turned it by the
+    snapshot's time: a DRUM_MARK tick across the rim along the radius, DRUM_MARK_LENGTH of the
+    radius long (at least DRUM_MARK_MIN_PX) and twice a wall's width, centred on the rim's
+    material point, in the pixels of `camera` (default: the view's); none without a mark.
+    The snapshot is the one drawn (in a DrumFrame already: the mark then stands still too)."""
+    mark = view.drum_mark
+    point = None if mark is None else mark.point(snap)
+    if point is None:
+        return SegmentRows.none()
+    cam = view.camera if camera is None else camera
+    centre = np.asarray(mark.centre, np.float64)
+    if view.reference is not None:  # the centre as seen in the frame the snapshot is drawn in
+        centre = view.reference.points(centre, snap.time)
+    radial = point - centre
+    radius = float(np.hypot(*radial))
+    if radius <= 0:
+        return SegmentRows.none()
+    half = 0.5 * max(DRUM_MARK_LENGTH * radius, DRUM_MARK_MIN_PX / cam.scale) * radial / radius
+    (ax, bx), (ay, by) = cam.to_pixels(np.array([point - half, point + half]))
+    width = 2 * max(WALL_MIN_PX, WALL_WIDTH * view.radius_range[0] * cam.scale)
+    return SegmentRows.between(np.array([ax]), np.array([ay]), np.array([bx]), np.array([by]),
+                               np.array([0.5 * width]), DRUM_MARK)
+
+
 def floor_row(snap: Snapshot, cam: Camera) -> float:
     """Backdrop.floor_y: the pixel row of y = 0, or NO_FLOOR for a frame without the floor."""
     return float(cam.to_pixels([(0.0, 0.0)])[1][0]) if snap.floor else NO_FLOOR
@@ -103,7 +130,8 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     label: a title at the top centre (the run's name, side by side).
     The view's inset (View.for_run(camera="pile")) shows the drop column at a smaller scale.
     Walls (snapshot.walls, those with wall_active) are drawn where they are at the snapshot's
-    time, over the discs and under the force lines; glued (frozen) discs are FROZEN_DISC grey;
+    time, over the discs and under the force lines, a turning drum with a mark on its rim
+    (the view's DrumMark) that turns with it; glued (frozen) discs are FROZEN_DISC grey;
     the floor band only when snapshot.floor. A view with a reference (a DrumFrame) draws the
     snapshot (and previous) as seen in it.
     snapshot may also be a Run (tp.load_run, tp.deposit): its final pile is drawn, and
@@ -133,9 +161,10 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
 
     n = snapshot.n_discs
     fills = None
+    lit = view.events is not None and (events or colour_by == "event")
     if n:
         fills = disc_colours(snapshot, colour_by, view, previous, colour)
-        if view.events is not None and (events or colour_by == "event"):
+        if lit:
             # over another colouring the discs are greyed, so that every lit event shows
             fills = view.events.highlight(snapshot, fills if colour_by == "event" else greyed(fills))
     if n and force_network != "only":
@@ -145,7 +174,7 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
         discs, mean_radius = DiscRows.zeros(0), 0.0
     segments = force_segments(snapshot, view, colour=force_colour) if force_network else SegmentRows.none()
     if len(snapshot.walls):  # nothing more to do for a run without walls
-        segments = wall_segments(snapshot, view).then(segments)
+        segments = wall_segments(snapshot, view).then(drum_mark_segment(snapshot, view)).then(segments)
     backdrop = Backdrop(
         background=BACKGROUND, floor=FLOOR, floor_y=floor_row(snapshot, cam),
         fade=FADE if force_network else 0.0,
@@ -157,9 +186,9 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
         draw_inset(out, snapshot, fills, view.inset, view)
     if overlays:
         draw_overlays(out, snapshot, view, colour_by, force_network, force_colour,
-                      force_line_width(snapshot, cam))
+                      force_line_width(snapshot, cam), grey=lit)
     top = draw_label(out, label) if overlays and label else 0
-    if view.events is not None and (events or colour_by == "event") and overlays:
+    if lit and overlays:
         draw_event_overlays(out, snapshot.time, view.events, top)
     return out
 
@@ -184,7 +213,8 @@ def draw_inset(out: np.ndarray, snap: Snapshot, fills, inset: Inset, view: View 
     backdrop = Backdrop(background=INSET_BACKGROUND, floor=FLOOR, floor_y=floor_row(snap, cam),
                         fade=0.0, outline=0.0, outline_dark=OUTLINE_DARK, rotation=False,
                         rotation_colour=ROTATION_LINE, rotation_half_width=0.5)
-    walls = wall_segments(snap, view, cam) if view is not None else SegmentRows.none()
+    walls = wall_segments(snap, view, cam).then(drum_mark_segment(snap, view, cam)) if view is not None \
+        else SegmentRows.none()
     rasterise(img, discs, walls, backdrop)
     row = int(cam.to_pixels([(0.0, inset.main_top)])[1][0])
     if 0 <= row < cam.height:  # where the main picture's top edge is

@@ -336,7 +336,7 @@ def write_report(run, width: int = 960, progress: bool = False, single_file: boo
 (2D discs, the stick-slip contact law of Hasan et al.).</p>
 <section id="movie"><h2>Movie</h2>
 <video src="{src(MOVIE)}" poster="{src(POSTER)}" controls muted preload="metadata" width="{width}"></video>
-<p class="note">Events are lit up while they happen, one colour per kind; the strip at the bottom marks
+<p class="note">Events are lit up while they happen, one colour per kind (the colours of the event figures below); the strip at the bottom marks
 the events of the whole run and where the movie is. The inset shows the drop column.</p></section>
 <section id="stills"><h2>Stills</h2>
 {"".join(figure(n, t) for n, t, _ in STILLS)}</section>
