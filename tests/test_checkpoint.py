@@ -193,7 +193,7 @@ def test_a_killed_deposition_resumes_to_the_same_pile(tmp_path, reference):
     _assert_same(resumed.final, reference.final)
     _frames_equal(resumed, reference)
     _timeseries_equal(resumed, reference)
-    for key in ("config", "arch", "precision", "kernel_mode", "complete", "final"):
+    for key in ("config", "arch", "precision", "kernel_mode", "complete", "final", "timeseries_digest"):
         assert resumed.manifest[key] == reference.manifest[key], key
     for key in ("n_discs", "simulated_time", "steps", "disc_steps", "settled", "max_overlap_m",
                 "max_stability_index", "neighbour_builds", "frames", "stopped_early"):
