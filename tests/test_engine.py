@@ -446,17 +446,20 @@ def test_the_serial_kernels_lanes_give_the_same_state_on_one_thread_and_on_two(m
             assert np.array_equal(getattr(one.contacts, name), getattr(other.contacts, name)), name
 
 
-@pytest.mark.parametrize("rolling", ["none", "elastic-plastic"])
-def test_discs_renumbered_in_space_keep_their_ids_and_their_motion(make_sim, rolling):
-    """The serial kernel renumbers the discs by grid cell every few builds (engine/order.py).
-    A block of 1,000 discs added in an order unrelated to space, renumbered at every build,
-    falls and settles as one never renumbered does (to round-off: the order of the sums), and
-    its snapshot still lists disc k as the k-th added, with contacts named by id, i < j."""
+@pytest.mark.parametrize("rolling, mode", [("none", "serial"), ("elastic-plastic", "serial"),
+                                           ("elastic-plastic", "parallel")])
+def test_discs_renumbered_in_space_keep_their_ids_and_their_motion(make_sim, rolling, mode):
+    """Both kernels renumber the discs by grid cell every few builds (engine/order.py: the
+    serial kernel for its lanes, the parallel one for its blocks). A block of 1,000 discs
+    added in an order unrelated to space, renumbered at every build, falls and settles as one
+    never renumbered does (to round-off: the order of the sums), and its snapshot still lists
+    disc k as the k-th added, with contacts named by id, i < j."""
     from taichi_pile.experiments.bench import settling_block
 
     x, y, r = settling_block(1000)  # lanes.LANES_FROM discs: the least that is renumbered
     order = np.random.default_rng(3).permutation(1000)
-    cfg = config(rotation=rolling != "none", material=dict(rolling=rolling, mu_r=0.1))
+    cfg = config(rotation=rolling != "none", material=dict(rolling=rolling, mu_r=0.1),
+                 numerics=dict(kernel_mode=mode))
     runs = []
     for every in (0, 1):  # never; at every build
         sim = make_sim(cfg, capacity=1024)

@@ -1,16 +1,22 @@
-"""The discs renumbered in space, for the serial kernel's lanes.
+"""The discs renumbered in space, for the serial kernel's lanes and the parallel kernel's blocks.
 
 The lanes (lanes.py) are the two halves of the disc index range, and every pair whose discs lie
 in the two halves moves cache lines between the two cores every step (the partner's predicted
 state, its row of the force sums). In a deposition the index is the drop order, which space
 does not follow: 6 % of the settled paper pile's pairs join the halves, and two threads were
 no faster than one on it; numbered by x, 2 % do, and two threads took 1.4x less time.
+The parallel kernel's blocks (grid.py) are runs of consecutive slots too: a pair across two
+blocks is evaluated twice, and a block whose discs are far apart in space reads its partners
+from all over memory. On the dense bed in its own order, 22 % of the pairs crossed two blocks
+at 10,000 discs and 7 % at 100,000; renumbered, 2.9 % and 1.0 %, and one thread stepped the
+bed 1.3-1.5x (10,000) and 1.2-1.4x (100,000) as fast. The parallel kernel renumbers on the CPU
+only: these loops are serial, and a GPU's blocks are single discs.
 
 So a disc has an id and a slot. The id is the k-th disc added (its drop order): snapshots,
 contacts, errors and every argument and result of the Simulation speak of ids. The slot is
 where the fields hold it: `discs.id_of[slot]`, `discs.slot_of[id]`. A disc is added at slot =
 id; in a world of LANES_FROM discs or more, every REORDER_EVERY-th build of the serial kernel
-first sorts the slots by the grid column, then the row, of each disc in the last build's grid
+(of the parallel kernel on the CPU) first sorts the slots by the grid column, then the row, of each disc in the last build's grid
 (stable: within a cell, the order before), so that lane 0 holds the left half of the world and
 lane 1 the right, each column after column.
 

@@ -80,10 +80,11 @@ class Simulation:
         self.walls = WallSet(self.capacity, self.errors)
         self.materials = Materials()
         self.forces = ContactForces(self.materials, cfg.rotation, blocks=parallel)
-        # the serial kernel's lanes (lanes.py), the renumbering for them (order.py); the
-        # parallel kernel's sums use row 0 alone
+        # the serial kernel's lanes (lanes.py; the parallel kernel's sums use row 0 alone), the
+        # renumbering in space for them and for the parallel kernel's blocks on the CPU
+        # (order.py: its loops are serial, a GPU's blocks are single discs)
         self.lanes = Lanes(self.errors)
-        self.order = None if parallel else DiscOrder(self.capacity, cfg.rotation)
+        self.order = DiscOrder(self.capacity, cfg.rotation) if self.arch == "cpu" or not parallel else None
         self.stepper = Stepper(mode, self.arch, cfg.rotation, self.capacity, self.discs, self.grid, self.table,
                                self.walls, self.forces, self.errors, self.lanes, self.order)
         self.placement = DiscPlacement(self.capacity, self.discs, self.grid, self.walls, self.table, self.forces,

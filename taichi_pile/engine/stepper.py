@@ -46,6 +46,7 @@ class Stepper:
         self.kernel_mode, self.arch, self.rotation, self.capacity = kernel_mode, arch, rotation, capacity
         self.discs, self.grid, self.table, self.walls = discs, grid, table, walls
         self.forces, self.errors, self.lanes, self.order = forces, errors, lanes, order
+        self.renumbers = order is not None  # (the parallel kernel on a GPU: never)
         self.dt = ti.field(ti.f64, shape=())  # the kernels' copy of cfg.dt
         self.dt_seconds = 0.0  # and the host's
         self.gravity = ti.Vector.field(2, ti.f64, shape=())
@@ -252,11 +253,17 @@ class Stepper:
 
     @ti.func
     def phase_rebuild(self, n, walls: ti.template(), two: ti.template()):
-        """The step's build: in the serial kernel of a world cut in two, every REORDER_EVERY-th
-        renumbers the discs in space first (order.py: the lanes then share few pairs)."""
-        if ti.static(not self.grid.blocks and two):
-            # (lane 0's request holds one made before the step: _predict_lane)
-            if self.lanes.requested(True) and self.order.due(n, self.grid):
+        """The step's build: the first and every REORDER_EVERY-th renumber the discs in space
+        first (order.py), in the serial kernel of a world cut in two (the lanes then share few
+        pairs) and in the parallel kernel on the CPU (its blocks then hold neighbours: fewer
+        pairs across two blocks, and a block's discs and records close in memory)."""
+        if ti.static(self.renumbers and (self.grid.blocks or two)):
+            requested = 0
+            if ti.static(self.grid.blocks):
+                requested = self.grid.rebuild_requested[None]
+            else:  # (lane 0's request holds one made before the step: _predict_lane)
+                requested = ti.cast(self.lanes.requested(True), ti.i32)
+            if requested and self.order.due(n, self.grid):
                 self.order.apply(n, self.discs, self.grid, self.table)
         self.phase_build(n, walls, two)
 
@@ -383,7 +390,7 @@ class Stepper:
     @ti.kernel
     def _kernel_rebuild(self, walls: ti.template()):
         self.grid.rebuild_requested[None] = 1
-        self.phase_build(self.discs.n[None], walls, False)
+        self.phase_rebuild(self.discs.n[None], walls, False)
 
     # ---- stepping ----------------------------------------------------------------------------
     def advance(self, steps: int) -> None:
