@@ -9,6 +9,7 @@ they use `** 0.5`, which Taichi compiles to the same square root as `ti.sqrt`.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -19,6 +20,7 @@ C_WARN = 0.15
 MIN_STEPS_PER_COLLISION = 20
 
 # The contact laws a material may choose (docs/laws.md): the kernels take the index in the tuple.
+NORMAL_LAWS = ("hooke", "hertz")
 TANGENTIAL_LAWS = ("stick-slip", "coulomb-spring")
 ROLLING_LAWS = ("none", "constant", "elastic-plastic")
 ROLLING_STIFFNESS_FACTOR = 2.25  # k_r = 2.25 k_n mu_r^2 R_eff^2 (Ai et al. 2011)
@@ -86,6 +88,19 @@ def rolling_inertia(inertia, m, r):
     return inertia + m * r * r
 
 
+def contact_radius(r_eff, delta_n):
+    """The Hertzian contact radius a = sqrt(R_eff delta_n) (LAMMPS's `a = sqrt(dR)`): every
+    Hertz-Mindlin stiffness and dashpot is a power of it."""
+    return (r_eff * delta_n) ** 0.5
+
+
+def mindlin_scaled(k_mindlin, gamma_t0, paper, a):
+    """Mindlin's tangential stiffness k_t = 8 G* a and its dashpot at contact radius a: the
+    paper's rule 2 sqrt(m k_t) at that stiffness, gamma_t0 sqrt(a) (gamma_t0 = 2 sqrt(m_small 8
+    G*)), or, with a fixed gamma_t, gamma_t0 itself. Returns (k_t, gamma_t)."""
+    return k_mindlin * a, gamma_t0 * a ** 0.5 if paper else gamma_t0
+
+
 def rolling_damping(eta_r, i_r, k_r):
     """C_r = eta_r 2 sqrt(I_r k_r) (N m s/rad) of the elastic-plastic rolling dashpot."""
     return 2.0 * eta_r * (i_r * k_r) ** 0.5
@@ -107,6 +122,23 @@ def hooke_normal(delta_n, v_n, k_n, gamma_n, clip):
     separating), clipped at 0 (no attraction) when `clip` (docs/MODEL.md section 3)."""
     f_n = k_n * delta_n - gamma_n * v_n
     return max(f_n, 0.0) if clip else f_n
+
+
+def hertz_normal(delta_n, v_n, a, k_hertz, gamma_hertz, clip):
+    """The Hertzian normal force with Tsuji's dashpot, as LAMMPS pair granular `hertz/material
+    ... damping tsuji` has it (docs/laws.md section 4): F_n = k_hertz a delta_n - gamma_hertz
+    sqrt(a) v_n, a = sqrt(R_eff delta_n) the contact radius (the caller's contact_radius),
+    k_hertz = 4/3 E* and gamma_hertz = alpha sqrt(m_eff k_hertz), so that the dashpot is
+    alpha sqrt(m_eff dF/d(delta) 2/3) ~ delta^(1/4) and the restitution does not depend on the
+    impact speed. Clipped at 0 when `clip`."""
+    f_n = (k_hertz * a) * delta_n - (gamma_hertz * a ** 0.5) * v_n
+    return max(f_n, 0.0) if clip else f_n
+
+
+def hertz_scaled(k_hertz, gamma_hertz, a):
+    """The Hertzian law's spring and dashpot at contact radius a, (k_hertz a, gamma_h sqrt(a)):
+    hertz_normal is hooke_normal with these, which is how the engine applies it."""
+    return k_hertz * a, gamma_hertz * a ** 0.5
 
 
 def stick_slip(v_t, f_n, k_t, gamma_t, mu_s, mu_d, eps, dt, is_new, mode_old, delta_old, vt_prev):
@@ -237,6 +269,94 @@ def damping_ratio(restitution: float, clipped: bool) -> float:
     return 0.5 * (lo + hi)
 
 
+# ---- Hertz-Mindlin: moduli, Tsuji's damping from restitution, the elastic impact -------------------
+
+HERTZ_CONTACT_TIME = 2.0 * 0.4 * math.gamma(0.4) * math.gamma(0.5) / math.gamma(0.9)  # t_c v / delta_max = 2.9432
+
+
+def hertz_modulus(youngs: float, poisson: float) -> float:
+    """E* of a contact between two bodies of one material, 1 / (2 (1 - nu^2) / E) (LAMMPS's
+    mix_stiffnessE of a type with itself); k_hertz = 4/3 E*."""
+    return youngs / (2.0 * (1.0 - poisson * poisson))
+
+
+def mindlin_modulus(youngs: float, poisson: float) -> float:
+    """G* of the same contact, 1 / (2 * 2 (2 - nu)(1 + nu) / E) (LAMMPS's mix_stiffnessG);
+    Mindlin's k_t = 8 G* a."""
+    return youngs / (4.0 * (2.0 - poisson) * (1.0 + poisson))
+
+
+def _hertz_rebound(alpha: float, clipped: bool, steps: int = 2000) -> float:
+    """Rebound ratio of the dimensionless Hertz-Tsuji impact x'' = -x^(3/2) - alpha x^(1/4) x',
+    x(0) = 0, x'(0) = 1 (x = delta / X, X = (m_eff v0^2 / K)^(2/5), t in X / v0: every impact
+    of the law is this one, whatever m_eff, R_eff, E* and v0). The contact ends at x = 0, or
+    with `clipped` where the force first reaches 0. RK4 on (x, x'), the end found by linear
+    interpolation in the last step."""
+    h = 1.25 * HERTZ_CONTACT_TIME / steps
+
+    def acc(x, v):
+        x = max(x, 0.0)
+        return -x ** 1.5 - alpha * x ** 0.25 * v
+
+    def force(x, v):
+        return -acc(x, v)
+
+    x, v = 0.0, 1.0
+    for _ in range(20 * steps):
+        k1x, k1v = v, acc(x, v)
+        k2x, k2v = v + 0.5 * h * k1v, acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v)
+        k3x, k3v = v + 0.5 * h * k2v, acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v)
+        k4x, k4v = v + h * k3v, acc(x + h * k3x, v + h * k3v)
+        xn = x + h / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x)
+        vn = v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        g0, g1 = (force(x, v), force(xn, vn)) if clipped else (x, xn)
+        if v < 0.0 and g1 <= 0.0:  # unloading, and the contact ended within this step
+            w = g0 / (g0 - g1) if g0 != g1 else 1.0
+            return -(v + w * (vn - v))
+        if xn <= 0.0 and vn >= 0.0:  # overdamped: stopped before separating
+            return 0.0
+        x, v = xn, vn
+    return 0.0
+
+
+@functools.lru_cache(maxsize=64)
+def hertz_damping_coefficient(restitution: float, clipped: bool) -> float:
+    """Tsuji's alpha (gamma = alpha sqrt(m_eff k_hertz a)) whose measured rebound ratio is
+    `restitution`: a root find on the exact dimensionless impact (_hertz_rebound), not Tsuji's
+    fitted polynomial (which LAMMPS uses and which misses e by up to 0.02)."""
+    e = float(restitution)
+    if e >= 1.0:
+        return 0.0
+    lo, hi = 0.0, HERTZ_MAX_ALPHA
+    for _ in range(32):
+        mid = 0.5 * (lo + hi)
+        if _hertz_rebound(mid, clipped) > e:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+HERTZ_MAX_ALPHA = 4.0  # the root find's bracket: e = 0.057 clipped, 0 (overdamped) unclipped
+HERTZ_CLIPPED_MIN_RESTITUTION = 0.06  # the smallest clipped restitution configured (alpha < 4)
+
+
+def tsuji_polynomial(restitution: float) -> float:
+    """LAMMPS's alpha(e) for `damping tsuji` (pair_granular.cpp), for the cross-check: the
+    restitution to give LAMMPS is the root of tsuji_polynomial(e') = our alpha."""
+    e = restitution
+    return (1.2728 - 4.2783 * e + 11.087 * e**2 - 22.348 * e**3 + 27.467 * e**4 - 18.022 * e**5
+            + 4.8218 * e**6)
+
+
+def hertz_impact(m_eff: float, r_eff: float, k_hertz: float, speed: float) -> tuple[float, float, float]:
+    """The elastic Hertz impact at relative speed `speed`: (contact time, largest overlap, peak
+    force). 1/2 m v^2 = 2/5 k_hertz sqrt(R) delta^(5/2) gives delta_max; t_c = 2.9432
+    delta_max / v; F_max = k_hertz sqrt(R) delta_max^(3/2)."""
+    delta = (1.25 * m_eff * speed * speed / (k_hertz * math.sqrt(r_eff))) ** 0.4
+    return HERTZ_CONTACT_TIME * delta / speed, delta, k_hertz * math.sqrt(r_eff) * delta**1.5
+
+
 # ---- a material's damping of one pair -----------------------------------------------------------
 
 
@@ -247,16 +367,51 @@ def tangential_damping(material, m_small: float) -> float:
     return float(material.gamma_t)
 
 
-def contact_stability_index(material, m_i: float, m_j: float | None, rotation: bool, dt: float) -> float:
-    """C of disc i from one static contact with j (m_j None: the floor), docs/MODEL.md section 6."""
+def contact_stability_index(material, m_i: float, m_j: float | None, rotation: bool, dt: float,
+                            r_i: float = 0.0, r_j: float | None = None, speed: float = 0.0) -> float:
+    """C of disc i from one static contact with j (m_j None: the floor), docs/MODEL.md section 6.
+    A Hertzian contact's dashpots grow as delta^(1/4): they are taken at the largest overlap of
+    an elastic impact at `speed` between discs of radii r_i and r_j (docs/laws.md section 4.4)."""
     m_small = m_i if m_j is None else min(m_i, m_j)
     m_eff = m_i if m_j is None else reduced_mass(m_i, m_j)
-    g_t = tangential_damping(material, m_small)
-    g_n = normal_damping(damping_ratio(material.restitution, material.clip_normal), m_eff, material.k_n)
+    if material.normal == "hertz":
+        g_n, g_t = hertz_dampings(material, m_eff, m_small, r_i if r_j is None else effective_radius(r_i, r_j), speed)
+    else:
+        g_t = tangential_damping(material, m_small)
+        g_n = normal_damping(damping_ratio(material.restitution, material.clip_normal), m_eff, material.k_n)
     rate = static_rate(g_t, g_n, m_i)
     if rotation:
         rate += rotation_rate(g_t, m_i) + rolling_rate(material, m_i)
     return dt * rate
+
+
+def hertz_dampings(material, m_eff: float, m_small: float, r_eff: float, speed: float) -> tuple[float, float]:
+    """(gamma_n, gamma_t) of a Hertz-Mindlin contact at the largest overlap of an elastic impact
+    at `speed` (the stiffest and most damped the contact gets)."""
+    k_hertz = 4.0 / 3.0 * hertz_modulus(material.youngs_modulus, material.poisson_ratio)
+    _, delta, _ = hertz_impact(m_eff, r_eff, k_hertz, speed)
+    a = contact_radius(r_eff, delta)
+    alpha = hertz_damping_coefficient(material.restitution, material.clip_normal)
+    g_n = alpha * math.sqrt(m_eff * k_hertz * a)
+    k_t = 8.0 * mindlin_modulus(material.youngs_modulus, material.poisson_ratio) * a
+    g_t = paper_tangential_damping(m_small, k_t) if material.gamma_t == "paper" else float(material.gamma_t)
+    return g_n, g_t
+
+
+def collision_time(material, m_eff: float, r_eff: float, speed: float) -> float:
+    """The elastic collision time of a contact: pi sqrt(m_eff / k_n) (Hooke), or Hertz's
+    2.9432 delta_max / v at the impact speed `speed` (shorter the faster the impact)."""
+    if material.normal == "hertz":
+        k_hertz = 4.0 / 3.0 * hertz_modulus(material.youngs_modulus, material.poisson_ratio)
+        return hertz_impact(m_eff, r_eff, k_hertz, speed)[0]
+    return math.pi * math.sqrt(m_eff / material.k_n)
+
+
+def impact_speed(cfg) -> float:
+    """The fastest impact a configuration expects, for the Hertzian time-step report: a free
+    fall from the drop height, sqrt(2 |g| h0), and at least 1 m/s."""
+    g = math.hypot(*cfg.gravity)
+    return max(math.sqrt(2.0 * g * max(cfg.deposition.drop_point[1], 0.0)), 1.0)
 
 
 def rolling_rate(material, m_i: float, f_n_per_weight: float = 1.0, g: float = 9.81) -> float:
@@ -294,29 +449,35 @@ def time_step_report(cfg) -> TimeStepReport:
     Every single-contact combination of the smallest and the largest disc is checked, with
     each other and with the floor and every wall (cfg.fixed_materials: a wall, or a glued disc,
     is a partner of infinite mass like the floor); the worst case is the largest disc
-    surrounded by as many of the smallest as fit around it, all static.
+    surrounded by as many of the smallest as fit around it, all static. A Hertzian material
+    is taken at the impact speed of impact_speed(cfg).
     """
     dep = cfg.deposition
     r_small, r_big = dep.diameters.smallest / 2, dep.diameters.largest / 2
     return discs_time_step_report(cfg.material, (cfg.floor_material, *cfg.fixed_materials), cfg.dt, cfg.rotation,
-                                  (r_small, dep.mass_of(r_small)), (r_big, dep.mass_of(r_big)))
+                                  (r_small, dep.mass_of(r_small)), (r_big, dep.mass_of(r_big)), impact_speed(cfg))
 
 
-def discs_time_step_report(mat, fixed, dt: float, rotation: bool, small, big) -> TimeStepReport:
+def discs_time_step_report(mat, fixed, dt: float, rotation: bool, small, big, speed: float = 1.0) -> TimeStepReport:
     """time_step_report for discs of material `mat` from small = (radius, mass) to big, the
-    partners of infinite mass having the materials `fixed`."""
+    partners of infinite mass having the materials `fixed`, Hertzian contacts at impact speed
+    `speed` (the Hookean report does not depend on it)."""
     (r_small, m_small), (r_big, m_big) = small, big
-    t_disc = math.pi * math.sqrt(m_small / 2 / mat.k_n)
-    t_floor = min(math.pi * math.sqrt(m_small / f.k_n) for f in fixed)
+    sizes = (small, big)
+    t_disc = math.pi * math.sqrt(m_small / 2 / mat.k_n)  # the lightest pair's
+    if mat.normal == "hertz":
+        t_disc = min(collision_time(mat, reduced_mass(a[1], b[1]), effective_radius(a[0], b[0]), speed)
+                     for a in sizes for b in sizes)
+    t_floor = min(collision_time(f, m, r, speed) for f in fixed for r, m in sizes)
     t_c = min(t_disc, t_floor)
     c_single = max(
-        contact_stability_index(mat, m_small, m_small, rotation, dt),
-        contact_stability_index(mat, m_big, m_small, rotation, dt),
-        contact_stability_index(mat, m_small, m_big, rotation, dt),
-        *(contact_stability_index(f, m, None, rotation, dt) for f in fixed for m in (m_small, m_big)),
+        contact_stability_index(mat, m_small, m_small, rotation, dt, r_small, r_small, speed),
+        contact_stability_index(mat, m_big, m_small, rotation, dt, r_big, r_small, speed),
+        contact_stability_index(mat, m_small, m_big, rotation, dt, r_small, r_big, speed),
+        *(contact_stability_index(f, m, None, rotation, dt, r, None, speed) for f in fixed for r, m in sizes),
     )
     n_around = max(1, int(math.pi / math.asin(r_small / (r_big + r_small)) + 1e-9))
-    c_worst = n_around * contact_stability_index(mat, m_big, m_small, rotation, dt)
+    c_worst = n_around * contact_stability_index(mat, m_big, m_small, rotation, dt, r_big, r_small, speed)
     dt_max = min(t_c / MIN_STEPS_PER_COLLISION, dt * C_REFUSE / c_single if c_single > 0 else math.inf)
     return TimeStepReport(t_c, t_c / dt, c_single, c_worst, n_around, dt_max)
 

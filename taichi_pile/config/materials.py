@@ -24,7 +24,11 @@ class Material:
     linear history spring capped at mu_s |F_n|, LAMMPS gran/hooke/history; mu_d and eps unused).
     rolling: rolling resistance with rotation = true, "none", "constant" (a constant
     directional torque mu_r R_eff F_n) or "elastic-plastic" (Ai et al. 2011, a spring-dashpot
-    capped at mu_r R_eff F_n, with damping ratio eta_r). The laws are in docs/laws.md.
+    capped at mu_r R_eff F_n, with damping ratio eta_r). normal: "hooke" (the paper's linear
+    spring, k_n) or "hertz" (Hertz-Mindlin, docs/laws.md section 4: the stiffnesses follow from
+    youngs_modulus (Pa) and poisson_ratio, in [0, 0.5), both required, and k_n and k_t are
+    unused; Mindlin's k_t = 8 G* a replaces k_t for either tangential law, and Tsuji's dashpot
+    is derived from the restitution). The laws are in docs/laws.md.
     """
 
     k_n: float = 1e5
@@ -39,6 +43,9 @@ class Material:
     rolling: str = "none"
     mu_r: float = 0.0
     eta_r: float = 0.3
+    normal: str = "hooke"
+    youngs_modulus: float | None = None
+    poisson_ratio: float | None = None
 
     def validate(self, prefix: str = "material") -> None:
         positive(f"{prefix}.k_n", self.k_n)
@@ -54,7 +61,7 @@ class Material:
             if not is_number(self.gamma_t) or self.gamma_t < 0:
                 fail(f"{prefix}.gamma_t", f"must be \"paper\" or a finite number >= 0, got {self.gamma_t!r}")
         boolean(f"{prefix}.clip_normal", self.clip_normal)
-        if self.clip_normal and e < CLIPPED_MIN_RESTITUTION:
+        if self.clip_normal and e < CLIPPED_MIN_RESTITUTION and self.normal != "hertz":
             fail(
                 f"{prefix}.restitution",
                 f"with clip_normal = true the smallest reachable restitution is "
@@ -64,11 +71,37 @@ class Material:
         one_of(f"{prefix}.rolling", self.rolling, laws.ROLLING_LAWS)
         non_negative(f"{prefix}.mu_r", self.mu_r)
         in_range(f"{prefix}.eta_r", self.eta_r, 0, 1, low_open=False, high_open=False)
+        one_of(f"{prefix}.normal", self.normal, laws.NORMAL_LAWS)
+        if self.normal == "hertz":
+            for key in ("youngs_modulus", "poisson_ratio"):
+                if getattr(self, key) is None:
+                    fail(f"{prefix}.{key}", f"is required with {prefix}.normal = \"hertz\" (Young's modulus in "
+                         f"Pa, Poisson's ratio in [0, 0.5))")
+        if self.youngs_modulus is not None:
+            positive(f"{prefix}.youngs_modulus", self.youngs_modulus)
+        if self.poisson_ratio is not None:
+            in_range(f"{prefix}.poisson_ratio", self.poisson_ratio, 0, 0.5, low_open=False)
+        if self.normal == "hertz":
+            if self.clip_normal and e < laws.HERTZ_CLIPPED_MIN_RESTITUTION:
+                fail(f"{prefix}.restitution", f"with normal = \"hertz\" and clip_normal = true the smallest "
+                     f"restitution allowed is {laws.HERTZ_CLIPPED_MIN_RESTITUTION} (Tsuji's alpha up to "
+                     f"{laws.HERTZ_MAX_ALPHA}); got {e}")
+            if self.rolling == "elastic-plastic":
+                fail(f"{prefix}.rolling", "\"elastic-plastic\" scales its rolling stiffness with the linear k_n "
+                     "and is not defined with normal = \"hertz\": use \"constant\" or normal = \"hooke\"")
 
     @property
     def zeta(self) -> float:
         """Normal damping ratio whose measured rebound ratio is `restitution`."""
         return laws.damping_ratio(self.restitution, self.clip_normal)
+
+    @property
+    def hertz_constants(self) -> tuple[float, float, float]:
+        """(k_hertz = 4/3 E*, 8 G*, Tsuji's alpha) of a Hertzian material (docs/laws.md section 4):
+        F_n = k_hertz a delta - alpha sqrt(m_eff k_hertz a) v_n, k_t = 8 G* a."""
+        return (4.0 / 3.0 * laws.hertz_modulus(self.youngs_modulus, self.poisson_ratio),
+                8.0 * laws.mindlin_modulus(self.youngs_modulus, self.poisson_ratio),
+                laws.hertz_damping_coefficient(self.restitution, self.clip_normal))
 
 
 def _resolve(self, material: Material) -> Material:

@@ -26,7 +26,8 @@ FLOOR = 1
 FIRST_WALL_MATERIAL = 2
 N_MATERIALS = FIRST_WALL_MATERIAL + MAX_WALL_MATERIALS  # the disc's, the floor's and the walls
 
-# the indices of laws.TANGENTIAL_LAWS and laws.ROLLING_LAWS
+# the indices of laws.NORMAL_LAWS, laws.TANGENTIAL_LAWS and laws.ROLLING_LAWS
+HOOKE, HERTZ = (laws.NORMAL_LAWS.index(n) for n in ("hooke", "hertz"))
 STICK_SLIP, COULOMB_SPRING = (laws.TANGENTIAL_LAWS.index(n) for n in ("stick-slip", "coulomb-spring"))
 ROLL_NONE, ROLL_CONSTANT, ROLL_ELASTIC_PLASTIC = (
     laws.ROLLING_LAWS.index(n) for n in ("none", "constant", "elastic-plastic"))
@@ -34,7 +35,13 @@ ROLL_NONE, ROLL_CONSTANT, ROLL_ELASTIC_PLASTIC = (
 
 @ti.data_oriented
 class Materials:
-    """Run-time material parameters (fields, so that a change needs no recompilation)."""
+    """Run-time material parameters (fields, so that a change needs no recompilation).
+
+    A Hertzian material (normal_law HERTZ) keeps its constants in the Hookean fields, which it
+    does not use otherwise: k_n = k_hertz = 4/3 E*, k_t = 8 G*, zeta = alpha / 2 (Tsuji's). So
+    `damping` gives it, unchanged, the prefactors of its dashpots, alpha sqrt(m_eff k_hertz)
+    and (the paper's rule) 2 sqrt(m_small 8 G*), which the record keeps and the laws multiply
+    by sqrt(a) at the contact radius a = sqrt(R_eff delta_n) of the step (docs/laws.md 4)."""
 
     def __init__(self):
         f64, m = ti.f64, N_MATERIALS
@@ -50,11 +57,19 @@ class Materials:
         self.rolling = ti.field(ti.i32, shape=m)  # index in laws.ROLLING_LAWS
         self.mu_r = ti.field(f64, shape=m)
         self.eta_r = ti.field(f64, shape=m)
+        self.normal_law = ti.field(ti.i32, shape=m)  # index in laws.NORMAL_LAWS
 
     def set(self, index: int, mat: Material) -> None:
-        self.k_n[index] = mat.k_n
-        self.k_t[index] = mat.k_t
-        self.zeta[index] = mat.zeta
+        self.normal_law[index] = laws.NORMAL_LAWS.index(mat.normal)
+        if mat.normal == "hertz":
+            k_hertz, k_mindlin, alpha = mat.hertz_constants
+            self.k_n[index] = k_hertz
+            self.k_t[index] = k_mindlin
+            self.zeta[index] = 0.5 * alpha
+        else:
+            self.k_n[index] = mat.k_n
+            self.k_t[index] = mat.k_t
+            self.zeta[index] = mat.zeta
         self.mu_s[index] = mat.mu_s
         self.mu_d[index] = mat.mu_d
         self.eps[index] = mat.eps
@@ -85,19 +100,49 @@ class Materials:
         return g
 
     @ti.func
-    def normal(self, p, delta_n, v_n, gamma_n):
-        """The normal force of material p's law (laws.py)."""
-        return lawf.hooke_normal(delta_n, v_n, self.k_n[p], gamma_n, self.clip[p])
+    def contact_radius(self, p, r_eff, delta_n):
+        """The Hertzian contact radius a = sqrt(R_eff delta_n) of a contact of material p (0 for a
+        Hookean material, whose laws do not use it)."""
+        a = 0.0
+        if self.normal_law[p] == HERTZ:
+            a = lawf.contact_radius(r_eff, delta_n)
+        return a
 
     @ti.func
-    def tangential(self, p, v_t, f_n, gamma_t, is_new, mode_old, delta_t_old, vt_prev, dt):
-        """Material p's tangential law (laws.py): (F_t, mode, delta_t)."""
+    def normal(self, p, delta_n, v_n, gamma_n, a):
+        """The normal force of material p's law (laws.py); a: the contact radius (contact_radius).
+        Hertz's force is written as the linear law with the step's stiffness k_hertz a and dashpot
+        gamma_h sqrt(a) (laws.hertz_scaled), the same arithmetic as laws.hertz_normal: so the
+        Hookean branch compiles to the very instructions it always did (a separate Hertz branch
+        let the compiler re-associate the Hookean one, off by 1e-13 after 20,000 steps)."""
+        k_n, g_n = self.k_n[p], gamma_n
+        if self.normal_law[p] == HERTZ:  # laws.hertz_normal, as the spring-dashpot of this step
+            k_n, g_n = lawf.hertz_scaled(self.k_n[p], gamma_n, a)
+        return lawf.hooke_normal(delta_n, v_n, k_n, g_n, self.clip[p])
+
+    @ti.func
+    def dampings_now(self, p, damping, a):
+        """(gamma_n, gamma_t) that act at contact radius a: the record's `damping` itself for a
+        Hookean material, its prefactors times sqrt(a) for a Hertzian one (the stability index
+        counts these)."""
+        g = damping
+        if self.normal_law[p] == HERTZ:
+            _k_t, g_t = lawf.mindlin_scaled(self.k_t[p], damping[1], self.gamma_t[p] < 0.0, a)
+            g = ti.Vector([damping[0] * a ** 0.5, g_t])
+        return g
+
+    @ti.func
+    def tangential(self, p, v_t, f_n, gamma_t, a, is_new, mode_old, delta_t_old, vt_prev, dt):
+        """Material p's tangential law (laws.py): (F_t, mode, delta_t). A Hertzian material's
+        k_t and gamma_t are Mindlin's at contact radius a (laws.mindlin_scaled)."""
+        k_t, g_t = self.k_t[p], gamma_t
+        if self.normal_law[p] == HERTZ:
+            k_t, g_t = lawf.mindlin_scaled(self.k_t[p], gamma_t, self.gamma_t[p] < 0.0, a)
         f_t, mode, delta_t = 0.0, STATIC, 0.0
         if self.law[p] == COULOMB_SPRING:
-            f_t, mode, delta_t = lawf.coulomb_spring(v_t, f_n, self.k_t[p], gamma_t, self.mu_s[p], dt, is_new,
-                                                 delta_t_old)
+            f_t, mode, delta_t = lawf.coulomb_spring(v_t, f_n, k_t, g_t, self.mu_s[p], dt, is_new, delta_t_old)
         else:
-            f_t, mode, delta_t = lawf.stick_slip(v_t, f_n, self.k_t[p], gamma_t, self.mu_s[p], self.mu_d[p],
+            f_t, mode, delta_t = lawf.stick_slip(v_t, f_n, k_t, g_t, self.mu_s[p], self.mu_d[p],
                                              self.eps[p], dt, is_new, mode_old, delta_t_old, vt_prev)
         return f_t, mode, delta_t
 
@@ -143,7 +188,7 @@ class ContactForces:
         p: material (DISC, FLOOR or a wall's); n: unit normal from the partner to i; delta_n:
         the overlap; v_rel: v_i - v_partner; damping: the pair's (gamma_n, gamma_t)
         (Materials.damping); spin: R_i w_i + R_j w_j and roll: (omega_i - omega_j, R_eff, I_r),
-        used with rotation; the history (is_new, mode, delta_t, previous v_t, rolling spring).
+        used with rotation, except R_eff, which the Hertzian law always needs; the history (is_new, mode, delta_t, previous v_t, rolling spring).
         Returns the force on i, F_t, the new mode and delta_t, v_t, F_n, and the rolling torque
         on i, its new spring and its slope (for the stability index)."""
         mats = self.materials
@@ -152,8 +197,9 @@ class ContactForces:
         v_t = v_rel.dot(t)
         if ti.static(self.rotation):
             v_t -= spin
-        f_n = mats.normal(p, delta_n, v_n, damping[0])
-        f_t, mode, delta_t = mats.tangential(p, v_t, f_n, damping[1], is_new, mode_old, delta_old, vt_prev, dt)
+        a = mats.contact_radius(p, roll[1], delta_n)  # roll[1]: R_eff, whatever the rotation
+        f_n = mats.normal(p, delta_n, v_n, damping[0], a)
+        f_t, mode, delta_t = mats.tangential(p, v_t, f_n, damping[1], a, is_new, mode_old, delta_old, vt_prev, dt)
         torque_r, spring, slope_r = 0.0, 0.0, 0.0
         if ti.static(self.rotation):
             torque_r, spring, slope_r = mats.rolling_torque(p, roll[0], roll[1], roll[2], ti.max(f_n, 0.0),
@@ -194,7 +240,8 @@ class ContactForces:
             p, n, delta_n, v_rel, damping, spin, roll, is_new, mode_old, delta_old, vt_prev, spring_old, dt)
         if owns and slot < table.max_contacts:
             table.write(new, i, slot, j, mode, delta_t, v_t, damping, has_spring, spring, f_n, f_t, delta_n)
-        return f, f_t, ti.cast(mode == STATIC, ti.i32), damping[1], damping[0], torque_r, slope_r
+        acting = self.materials.dampings_now(p, damping, self.materials.contact_radius(p, roll[1], delta_n))
+        return f, f_t, ti.cast(mode == STATIC, ti.i32), acting[1], acting[0], torque_r, slope_r
 
     @ti.func
     def _boundary_contact(self, p, i, key, n, delta, v_rel, discs: ti.template(), table: ti.template(), old, new,
@@ -206,7 +253,7 @@ class ContactForces:
         r_i = discs.radius[i]
         m_i = discs.contact_mass[i]
         w_i = 0.0
-        roll = ti.Vector([0.0, 0.0, 0.0])
+        roll = ti.Vector([0.0, r_i, 0.0])  # R_eff = r_i: the Hertzian law's
         if ti.static(self.rotation):
             w_i = discs.omega(i, dt)
             roll = ti.Vector([w_i, r_i, lawf.rolling_inertia(discs.inertia[i], m_i, r_i)])
@@ -288,7 +335,7 @@ class ContactForces:
                 n = d / dist
                 m_a, m_b = discs.contact_mass[a], discs.contact_mass[b]
                 w_a, w_b = 0.0, 0.0
-                roll = ti.Vector([0.0, 0.0, 0.0])
+                roll = ti.Vector([0.0, lawf.effective_radius(r_a, r_b), 0.0])  # R_eff: the Hertzian law's too
                 if ti.static(self.rotation):
                     w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
                     if self.materials.rolling[DISC] != ROLL_NONE:  # else unused: spare the divisions
