@@ -61,7 +61,8 @@ CASES = {
     **{f"pair-{a}deg-1ms-rot": _case("pair", a, 1.0, True) for a in (30, 60)},
     "pair-45deg-unclipped": _case("pair", 45, 2.0, False, clip=False),
     # the floor: fix wall/gran granular, with and without rotation, and a spinning disc
-    **{f"floor-{a}deg{'-rot' if rot else ''}": _case("floor", a, 2.0, rot) for a in (0, 30, 60) for rot in (False, True)},
+    **{f"floor-{a}deg{'-rot' if rot else ''}": _case("floor", a, 2.0, rot)
+       for a in (0, 30, 60) for rot in (False, True)},
     "floor-45deg-spin": _case("floor", 45, 2.0, True, spin=-150.0),
     "floor-45deg-unclipped-rot": _case("floor", 45, 2.0, True, clip=False),
 }

@@ -188,7 +188,8 @@ class ContactForces:
         p: material (DISC, FLOOR or a wall's); n: unit normal from the partner to i; delta_n:
         the overlap; v_rel: v_i - v_partner; damping: the pair's (gamma_n, gamma_t)
         (Materials.damping); spin: R_i w_i + R_j w_j and roll: (omega_i - omega_j, R_eff, I_r),
-        used with rotation, except R_eff, which the Hertzian law always needs; the history (is_new, mode, delta_t, previous v_t, rolling spring).
+        used with rotation, except R_eff, which the Hertzian law always needs; the history
+        (is_new, mode, delta_t, previous v_t, rolling spring).
         Returns the force on i, F_t, the new mode and delta_t, v_t, F_n, and the rolling torque
         on i, its new spring and its slope (for the stability index)."""
         mats = self.materials
