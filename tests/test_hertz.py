@@ -167,3 +167,21 @@ def test_hertz_keys_round_trip_and_the_floor_follows_the_discs(tmp_path):
     assert again == cfg
     # a Hookean material ignores E and nu, and a Hertzian floor under Hookean discs is allowed
     assert config(floor=dict(normal="hertz", youngs_modulus=E, poisson_ratio=NU)).material.normal == "hooke"
+
+
+def test_a_hertzian_world_saved_mid_contact_continues_bit_for_bit(make_sim, tmp_path):
+    """The material's law and constants come back with the configuration, and the records'
+    dashpot prefactors are recomputed alike (docs/laws.md 4.2)."""
+    cfg = hertz(restitution=0.5, tangential="coulomb-spring").replace(rotation=True)
+    sim = make_sim(cfg)
+    sim.add_disc((-2 * R * math.cos(0.5) - 1e-5, 1.0 + 2 * R * math.sin(0.5)), R, velocity=(2.0, 0.0))
+    sim.add_disc((0.0, 1.0), R)
+    sim.advance(80)  # in contact
+    assert len(sim.snapshot().contacts) == 1
+    sim.save(tmp_path / "mid.npz")
+    sim.advance(300)
+    again = tp.Simulation.load(tmp_path / "mid.npz")
+    again.advance(300)
+    a, b = sim.snapshot(), again.snapshot()
+    assert (a.velocity == b.velocity).all() and (a.omega == b.omega).all()
+    assert abs(a.omega[0]) > 1.0  # the contact's friction spun the discs
