@@ -185,3 +185,22 @@ def test_a_hertzian_world_saved_mid_contact_continues_bit_for_bit(make_sim, tmp_
     a, b = sim.snapshot(), again.snapshot()
     assert (a.velocity == b.velocity).all() and (a.omega == b.omega).all()
     assert abs(a.omega[0]) > 1.0  # the contact's friction spun the discs
+
+
+def test_a_hookean_world_compiles_no_hertz_code_and_refuses_a_hertzian_wall_from_a_script(make_sim):
+    """The Hertzian law is compiled in only where a material of the configuration has it (the
+    kernels' structure), so a Hookean world's contacts cost what they did; a script's Hertzian
+    wall in such a world is refused, naming the key, rather than met with the Hookean law."""
+    from taichi_pile.config import Material
+    from taichi_pile.engine.kernel_mode import uses_hertz
+
+    assert not uses_hertz(config()) and uses_hertz(hertz())
+    assert uses_hertz(config(floor=dict(normal="hertz", youngs_modulus=E, poisson_ratio=NU)))
+    sim = make_sim(config())
+    assert sim.kernel_structure["hertz"] is False
+    wall = Material(normal="hertz", youngs_modulus=E, poisson_ratio=NU)
+    with pytest.raises(ValueError, match=r"^wall\.material: a Hertzian wall in a world compiled for Hookean"):
+        sim.add_wall((-1.0, 0.0), (-1.0, 1.0), material=wall)
+    sim = make_sim(hertz())
+    assert sim.kernel_structure["hertz"] is True
+    sim.add_wall((-1.0, 0.0), (-1.0, 1.0), material=wall)  # accepted: the kernels hold the law

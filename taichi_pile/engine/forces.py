@@ -43,7 +43,10 @@ class Materials:
     and (the paper's rule) 2 sqrt(m_small 8 G*), which the record keeps and the laws multiply
     by sqrt(a) at the contact radius a = sqrt(R_eff delta_n) of the step (docs/laws.md 4)."""
 
-    def __init__(self):
+    def __init__(self, hertz: bool = False):
+        # compiled in: a world with a Hertzian material (uses_hertz); a Hookean world's kernels
+        # hold no Hertz code, so its contacts cost what they did before the law was added
+        self.hertz = hertz
         f64, m = ti.f64, N_MATERIALS
         self.k_n = ti.field(f64, shape=m)
         self.k_t = ti.field(f64, shape=m)
@@ -104,8 +107,9 @@ class Materials:
         """The Hertzian contact radius a = sqrt(R_eff delta_n) of a contact of material p (0 for a
         Hookean material, whose laws do not use it)."""
         a = 0.0
-        if self.normal_law[p] == HERTZ:
-            a = lawf.contact_radius(r_eff, delta_n)
+        if ti.static(self.hertz):
+            if self.normal_law[p] == HERTZ:
+                a = lawf.contact_radius(r_eff, delta_n)
         return a
 
     @ti.func
@@ -116,8 +120,9 @@ class Materials:
         Hookean branch compiles to the very instructions it always did (a separate Hertz branch
         let the compiler re-associate the Hookean one, off by 1e-13 after 20,000 steps)."""
         k_n, g_n = self.k_n[p], gamma_n
-        if self.normal_law[p] == HERTZ:  # laws.hertz_normal, as the spring-dashpot of this step
-            k_n, g_n = lawf.hertz_scaled(self.k_n[p], gamma_n, a)
+        if ti.static(self.hertz):
+            if self.normal_law[p] == HERTZ:  # laws.hertz_normal, as the spring-dashpot of this step
+                k_n, g_n = lawf.hertz_scaled(self.k_n[p], gamma_n, a)
         return lawf.hooke_normal(delta_n, v_n, k_n, g_n, self.clip[p])
 
     @ti.func
@@ -126,9 +131,10 @@ class Materials:
         Hookean material, its prefactors times sqrt(a) for a Hertzian one (the stability index
         counts these)."""
         g = damping
-        if self.normal_law[p] == HERTZ:
-            _k_t, g_t = lawf.mindlin_scaled(self.k_t[p], damping[1], self.gamma_t[p] < 0.0, a)
-            g = ti.Vector([damping[0] * a ** 0.5, g_t])
+        if ti.static(self.hertz):
+            if self.normal_law[p] == HERTZ:
+                _k_t, g_t = lawf.mindlin_scaled(self.k_t[p], damping[1], self.gamma_t[p] < 0.0, a)
+                g = ti.Vector([damping[0] * a ** 0.5, g_t])
         return g
 
     @ti.func
@@ -136,8 +142,9 @@ class Materials:
         """Material p's tangential law (laws.py): (F_t, mode, delta_t). A Hertzian material's
         k_t and gamma_t are Mindlin's at contact radius a (laws.mindlin_scaled)."""
         k_t, g_t = self.k_t[p], gamma_t
-        if self.normal_law[p] == HERTZ:
-            k_t, g_t = lawf.mindlin_scaled(self.k_t[p], gamma_t, self.gamma_t[p] < 0.0, a)
+        if ti.static(self.hertz):
+            if self.normal_law[p] == HERTZ:
+                k_t, g_t = lawf.mindlin_scaled(self.k_t[p], gamma_t, self.gamma_t[p] < 0.0, a)
         f_t, mode, delta_t = 0.0, STATIC, 0.0
         if self.law[p] == COULOMB_SPRING:
             f_t, mode, delta_t = lawf.coulomb_spring(v_t, f_n, k_t, g_t, self.mu_s[p], dt, is_new, delta_t_old)
@@ -336,7 +343,9 @@ class ContactForces:
                 n = d / dist
                 m_a, m_b = discs.contact_mass[a], discs.contact_mass[b]
                 w_a, w_b = 0.0, 0.0
-                roll = ti.Vector([0.0, lawf.effective_radius(r_a, r_b), 0.0])  # R_eff: the Hertzian law's too
+                roll = ti.Vector([0.0, 0.0, 0.0])
+                if ti.static(self.materials.hertz):  # R_eff: the Hertzian law's too
+                    roll[1] = lawf.effective_radius(r_a, r_b)
                 if ti.static(self.rotation):
                     w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
                     if self.materials.rolling[DISC] != ROLL_NONE:  # else unused: spare the divisions

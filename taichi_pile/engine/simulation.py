@@ -78,7 +78,7 @@ class Simulation:
                                   spread=SPREAD if self.arch == "cpu" else 1)
         self.table = ContactTable(self.capacity, num.max_contacts, cfg.rotation)
         self.walls = WallSet(self.capacity, self.errors)
-        self.materials = Materials()
+        self.materials = Materials(hertz=self.kernel_structure["hertz"])
         self.forces = ContactForces(self.materials, cfg.rotation, blocks=parallel)
         # the serial kernel's lanes (lanes.py), the renumbering for them (order.py); the
         # parallel kernel's sums use row 0 alone
@@ -217,6 +217,10 @@ class Simulation:
         if not hasattr(mat, "k_n") or not hasattr(mat, "validate"):
             raise ValueError(f"{key}.material: must be a tp.Material, got {material!r}")
         mat.validate(f"{key}.material")
+        if mat.normal == "hertz" and not self.materials.hertz:
+            raise ValueError(f"{key}.material: a Hertzian wall in a world compiled for Hookean contacts "
+                             f"only; give the configuration the wall (walls, container) or another "
+                             f"Hertzian material, so that its kernels hold the Hertzian law")
         known = self.sizes.wall_materials
         if mat not in known:
             if FIRST_WALL_MATERIAL + len(known) >= N_MATERIALS:
