@@ -56,16 +56,17 @@ class Numerics:
     discs on, its two lanes run on two CPU threads where there are two, with the same numbers
     as on one); "parallel" launches a kernel of parallel loops a step (all of the CPU's
     threads, or a GPU); "auto" picks serial up to `parallel_above` discs on the CPU and
-    parallel otherwise (and always parallel on a GPU). On a 2-core CPU serial is the faster
-    on the dense bed up to 1,000,000 discs (`taichi-pile bench`), hence the default; a
-    machine with more cores may want it lower.
+    parallel otherwise (and always parallel on a GPU). On a 2-core CPU the serial kernel's
+    two lanes are the faster on the dense bed up to 50,000 discs and the parallel kernel from
+    100,000 on (docs/ARCHITECTURE.md), hence the default; a machine with more cores gives the
+    parallel kernel more threads and the lanes still two, and may want it lower.
     """
 
     skin: float = 0.004
     max_neighbours: int = 48
     max_contacts: int = 16
     kernel_mode: str = "auto"
-    parallel_above: int = 1_000_000
+    parallel_above: int = 100_000
 
     def validate(self, prefix: str = "numerics") -> None:
         positive(f"{prefix}.skin", self.skin)
