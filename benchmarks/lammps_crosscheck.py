@@ -89,7 +89,8 @@ def lammps_input(case: dict, cfg: tp.Config, dump: str) -> str:
 
 
 def read_dump(path: Path) -> np.ndarray:
-    """The atoms of a LAMMPS dump as rows (id, x, y, vx, vy), sorted by id."""
+    """The atoms of a LAMMPS dump as rows of its columns (here id, x, y, vx, vy, and with
+    rotation omega), in the dump's order (`modify sort id`)."""
     lines = path.read_text().splitlines()
     start = lines.index(next(line for line in lines if line.startswith("ITEM: ATOMS"))) + 1
     return np.array([[float(v) for v in line.split()] for line in lines[start:]])

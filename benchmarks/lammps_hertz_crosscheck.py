@@ -32,12 +32,16 @@ import math
 import shutil
 import subprocess
 import tempfile
+import sys
 from pathlib import Path
 
 import numpy as np
 
 import taichi_pile as tp
 from taichi_pile import laws
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the Hookean cross-check beside this file
+from lammps_crosscheck import read_dump  # noqa: E402  (the dump's rows: id, x, y, vx, vy, omega)
 
 LMP = "/usr/bin/lmp"
 M, R, E, NU = 0.05, 0.0125, 1e8, 0.3
@@ -139,13 +143,6 @@ def steps(case: dict) -> int:
     m_eff, r_eff = (M, R) if case["kind"] == "floor" else (M / 2, R / 2)
     t_c = laws.hertz_impact(m_eff, r_eff, K_HERTZ, case["speed"])[0]
     return int(2.0 * t_c / DT) + 20
-
-
-def read_dump(path: Path) -> np.ndarray:
-    """The atoms of a LAMMPS dump as rows (id, x, y, vx, vy, omega), sorted by id."""
-    lines = path.read_text().splitlines()
-    start = lines.index(next(line for line in lines if line.startswith("ITEM: ATOMS"))) + 1
-    return np.array([[float(v) for v in line.split()] for line in lines[start:]])
 
 
 def run_lammps(name: str, lmp: str = LMP) -> np.ndarray:

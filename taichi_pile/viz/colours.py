@@ -68,6 +68,8 @@ def event_colour(kind: str) -> tuple[float, float, float]:
 def matplotlib_colour(rgb) -> tuple[float, float, float]:
     """An RGB of 0..255 as matplotlib takes it (0..1)."""
     return tuple(float(v) / 255.0 for v in rgb)
+
+
 FADE = 0.75  # how far discs fade towards the background under a force network
 
 # colour tables by name: a matplotlib colour map, or "displacement" and "photoelastic" (made here)
