@@ -450,12 +450,25 @@ def time_step_report(cfg) -> TimeStepReport:
     each other and with the floor and every wall (cfg.fixed_materials: a wall, or a glued disc,
     is a partner of infinite mass like the floor); the worst case is the largest disc
     surrounded by as many of the smallest as fit around it, all static. A Hertzian material
-    is taken at the impact speed of impact_speed(cfg).
+    is taken at the impact speed of impact_speed(cfg). With several species, the lightest
+    and heaviest disc of any species, with every pair's material (cfg.pair_materials): the
+    worst of each figure.
     """
-    dep = cfg.deposition
-    r_small, r_big = dep.diameters.smallest / 2, dep.diameters.largest / 2
-    return discs_time_step_report(cfg.material, (cfg.floor_material, *cfg.fixed_materials), cfg.dt, cfg.rotation,
-                                  (r_small, dep.mass_of(r_small)), (r_big, dep.mass_of(r_big)), impact_speed(cfg))
+    small, big = cfg.disc_size_range
+    fixed = (cfg.floor_material, *cfg.fixed_materials)
+    return worst_report([discs_time_step_report(mat, fixed, cfg.dt, cfg.rotation, small, big, impact_speed(cfg))
+                         for mat in cfg.pair_materials])
+
+
+def worst_report(reports) -> TimeStepReport:
+    """The worst of several reports, figure by figure (one report: itself)."""
+    if len(reports) == 1:
+        return reports[0]
+    worst = max(reports, key=lambda r: r.c_worst)
+    return TimeStepReport(collision_time=min(r.collision_time for r in reports),
+                          steps_per_collision=min(r.steps_per_collision for r in reports),
+                          c_single=max(r.c_single for r in reports), c_worst=worst.c_worst,
+                          worst_contacts=worst.worst_contacts, dt_max=min(r.dt_max for r in reports))
 
 
 def discs_time_step_report(mat, fixed, dt: float, rotation: bool, small, big, speed: float = 1.0) -> TimeStepReport:

@@ -7,6 +7,7 @@ allowed. One module a section, a key's check written once:
 
 - checks.py: the errors, the limits (MAX_WALLS, MIN_DT, ...) and the checks of one value;
 - materials.py: Material, and FloorMaterial for the floor's, walls' and containers' own;
+- species.py: Species and Pair ([[species]], [[pairs]]) and the mixing rules of a pair;
 - boundaries.py: Wall and Domain; containers.py: Container (box, silo, incline, drum);
 - deposition.py: Diameters and Deposition; numerics.py: Output and Numerics;
 - rules.py: the rules that join sections, the time step's stability among them;
@@ -24,12 +25,13 @@ from .containers import CONTAINER_KINDS, DRUM_SIDES, Container
 from .deposition import RAIN_PACKING, SOURCES, Deposition, Diameters
 from .materials import FloorMaterial, Material
 from .numerics import COLOUR_MODES, GEAR_CORRECTORS, INTEGRATORS, KERNEL_MODES, Numerics, Output
+from .species import MAX_SPECIES, Pair, Species
 from .rules import as_safe_as_the_paper, check_time_step, warn_worst_case
 
 __all__ = [
     "ARCHES", "COLOUR_MODES", "CONTAINER_KINDS", "DRUM_SIDES", "GEAR_CORRECTORS", "INTEGRATORS",
     "KERNEL_MODES", "MAX_DISTANCE", "MAX_MEMORY", "MAX_WALLS", "MAX_WALL_MATERIALS", "MIN_DT",
-    "MIN_SEGMENT", "PERIODIC_MIN_CELLS", "RAIN_PACKING", "SOURCES",
+    "MIN_SEGMENT", "PERIODIC_MIN_CELLS", "RAIN_PACKING", "SOURCES", "MAX_SPECIES", "Pair", "Species",
     "Config", "ConfigError", "Container", "Deposition", "Diameters", "Domain", "FloorMaterial",
     "Material", "Numerics", "Output", "StabilityWarning", "Wall", "as_safe_as_the_paper", "check_time_step", "warn_worst_case",
 ]

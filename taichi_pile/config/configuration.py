@@ -4,6 +4,7 @@ that exists is one that can run; the values derived from several sections; updat
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from .containers import Container
 from .deposition import Deposition
 from .materials import FloorMaterial, Material, check_material
 from .numerics import GEAR_CORRECTORS, INTEGRATORS, Numerics, Output
+from .species import MAX_SPECIES, Pair, Species, check_pair_table, mixed_material, species_colours
 
 ARCHES = ("cpu", "cuda", "gpu", "vulkan", "metal")
 SECTIONS = {"material": Material, "floor": FloorMaterial, "deposition": Deposition, "output": Output,
@@ -43,6 +45,8 @@ class Config:
     walls: tuple[Wall, ...] = field(default=(), metadata={"items": Wall})
     domain: Domain = field(default_factory=Domain)
     container: Container = field(default_factory=Container)
+    species: tuple[Species, ...] = field(default=(), metadata={"items": Species})
+    pairs: tuple[Pair, ...] = field(default=(), metadata={"items": Pair})
 
     def __post_init__(self) -> None:
         """Each section by itself, then the rules that join them (rules.py)."""
@@ -66,19 +70,121 @@ class Config:
         integer("seed", self.seed, 0)
         one_of("arch", self.arch, ARCHES)
         self.deposition.validate()
+        self._check_species()
         dep = self.deposition
-        if self.domain.floor and dep.drop_point[1] <= dep.diameters.largest / 2:
+        if self.domain.floor and dep.drop_point[1] <= self.largest_diameter / 2:
             fail("deposition.drop_point", f"h0 = {dep.drop_point[1]} must be above the largest radius "
                  f"(a disc released there would start in the floor)")
         self.output.validate()
         self.numerics.validate()
         for k, wall in enumerate(self.walls):
             wall.validate(f"walls[{k}]", self.material, self.rotation)
-        self.domain.validate(dep.diameters.largest, self.numerics.skin)
+        self.domain.validate(self.largest_diameter, self.numerics.skin)
         self.container.validate(self.material, self.rotation, dep, self.domain)
         rules.check_all(self)
 
+    def _check_species(self) -> None:
+        """[[species]], [[pairs]] and deposition.species (config/species.py)."""
+        for key in ("species", "pairs"):
+            if not isinstance(getattr(self, key), (list, tuple)):
+                fail(key, f"must be a list of tables ([[{key}]] in TOML), got {getattr(self, key)!r}")
+        if len(self.species) > MAX_SPECIES:
+            fail("species", f"at most {MAX_SPECIES} species in one world, got {len(self.species)}")
+        names = tuple(s.name for s in self.species)
+        for k, sp in enumerate(self.species):
+            if not isinstance(sp, Species):
+                fail(f"species[{k}]", f"must be a table of keys, got {sp!r}")
+            sp.validate(f"species[{k}]", self.deposition.n_discs)
+            if sp.name in names[:k]:
+                fail(f"species[{k}].name", f"{sp.name!r} is given twice")
+            check_material(f"species[{k}].material", sp.material.resolve(self.material), self.rotation)
+        if self.pairs and not self.species:
+            fail("pairs", "pair tables join two [[species]]; this configuration has none")
+        for k, pair in enumerate(self.pairs):
+            if not isinstance(pair, Pair):
+                fail(f"pairs[{k}]", f"must be a table of keys, got {pair!r}")
+            pair.validate(f"pairs[{k}]", names)
+        check_pair_table(self.species, self.pairs)
+        self.deposition.check_species(names)
+        for a in range(self.n_species):  # every pair's material exists and is valid
+            for b in range(a, self.n_species):
+                check_material(self._pair_key(a, b), self.pair_material(a, b), self.rotation)
+
     # ---- derived values ----------------------------------------------------------------
+    @property
+    def n_species(self) -> int:
+        """How many species the discs have: 1 without [[species]] (cfg.material's discs)."""
+        return max(len(self.species), 1)
+
+    @property
+    def species_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.species) or ("default",)
+
+    @property
+    def species_colours(self) -> tuple[str, ...]:
+        """Each species' colour, \"#rrggbb\" (--colour-by species)."""
+        return species_colours(self.species or (Species("default"),))
+
+    def species_material(self, s: int) -> Material:
+        """The material of species s with itself: its keys, the rest cfg.material's."""
+        return self.species[s].material.resolve(self.material) if self.species else self.material
+
+    def pair_material(self, a: int, b: int) -> Material:
+        """The material of a contact of species a with species b: its [[pairs]] table's keys,
+        the rest mixed from the two species' materials (config/species.py)."""
+        if a == b and not self.pairs:
+            return self.species_material(a)
+        names = self.species_names
+        mixed = mixed_material(self.species_material(a), self.species_material(b), self._pair_key(a, b))
+        for pair in self.pairs:
+            if sorted(pair.species) == sorted((names[a], names[b])):
+                return pair.material.resolve(mixed)
+        return mixed
+
+    def _pair_key(self, a: int, b: int) -> str:
+        names = self.species_names
+        for k, pair in enumerate(self.pairs):
+            if sorted(pair.species) == sorted((names[a], names[b])):
+                return f"pairs[{k}]"
+        return f"species[{a}]" if a == b else f"species {names[a]} and {names[b]}"
+
+    @property
+    def pair_materials(self) -> tuple[Material, ...]:
+        """The distinct materials of disc-disc contacts (one without [[species]])."""
+        return tuple(dict.fromkeys(self.pair_material(a, b) for a in range(self.n_species)
+                                   for b in range(a, self.n_species)))
+
+    def species_diameters(self, s: int):
+        """Species s's size distribution (config/deposition.py's Diameters)."""
+        own = self.species[s].diameters if self.species else None
+        return own if own is not None else self.deposition.diameters
+
+    def disc_mass(self, radius: float, s: int = 0) -> float:
+        """The mass (kg) of a disc of `radius` (m) and species s by its rule: the species'
+        mass or density, else the deposition's."""
+        sp = self.species[s] if self.species else None
+        if sp is not None and sp.mass is not None:
+            return float(sp.mass)
+        if sp is not None and sp.density is not None:
+            return float(sp.density) * math.pi * radius * radius
+        return self.deposition.mass_of(radius)
+
+    @property
+    def disc_size_range(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """((radius, mass) of the lightest disc the configuration makes, of the heaviest),
+        over every species' sizes and masses (the time-step check's extremes)."""
+        found = []
+        for s in range(self.n_species):
+            d = self.species_diameters(s)
+            found += [(r, self.disc_mass(r, s)) for r in (d.smallest / 2, d.largest / 2)]
+        if self.n_species == 1:
+            return found[0], found[1]
+        return min(found, key=lambda x: (x[1], x[0])), max(found, key=lambda x: (x[1], x[0]))
+
+    @property
+    def largest_diameter(self) -> float:
+        return max(self.species_diameters(s).largest for s in range(self.n_species))
+
     @property
     def floor_material(self) -> Material:
         return self.floor.resolve(self.material)

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import MAX_DISTANCE, fail, in_range, integer, non_negative, one_of, point, positive
+from .checks import MAX_DISTANCE, fail, in_range, integer, is_number, non_negative, one_of, point, positive
 
 # deposition.source (experiments/deposition.py releases them), and the packing fraction of the
 # pile that an unset source_width assumes
@@ -112,6 +112,7 @@ class Deposition:
     source_width: float | None = None
     source_angle: float = 40.0
     relax_tolerance: float | None = None
+    species: dict[str, float] | tuple[str, ...] | None = None
 
     def validate(self, prefix: str = "deposition") -> None:
         integer(f"{prefix}.n_discs", self.n_discs, 1)
@@ -136,6 +137,35 @@ class Deposition:
             positive(f"{prefix}.relax_tolerance", self.relax_tolerance)
             if self.relax_tolerance >= 1:
                 fail(f"{prefix}.relax_tolerance", f"must be a fraction below 1, got {self.relax_tolerance!r}")
+
+    def check_species(self, names: tuple[str, ...], prefix: str = "deposition") -> None:
+        """deposition.species against the [[species]] names: unset with at most one species;
+        else a fraction each ({a = 0.8, b = 0.2}, summing to 1) or a list of names in drop
+        order (repeated to n_discs)."""
+        key, chosen = f"{prefix}.species", self.species
+        if chosen is None:
+            if len(names) > 1:
+                fail(key, f"with {len(names)} [[species]] ({', '.join(names)}) say which disc is which: a "
+                     f"fraction each, e.g. {{{names[0]} = 0.5, {names[1]} = 0.5}}, or a list of names in drop "
+                     "order (repeated to n_discs)")
+            return
+        if not names:
+            fail(key, "chooses among [[species]] tables; this configuration has none")
+        if isinstance(chosen, dict):
+            for name, fraction in chosen.items():
+                if name not in names:
+                    fail(f"{key}.{name}", f"is not a species; [[species]] names: {', '.join(names)}")
+                if not is_number(fraction) or fraction < 0:
+                    fail(f"{key}.{name}", f"must be a fraction >= 0, got {fraction!r}")
+            total = float(sum(chosen.values()))
+            if abs(total - 1.0) > 1e-9:
+                fail(key, f"the fractions must add up to 1, got {total:.12g}")
+        elif isinstance(chosen, tuple) and chosen:
+            for k, name in enumerate(chosen):
+                if name not in names:
+                    fail(f"{key}[{k}]", f"{name!r} is not a species; [[species]] names: {', '.join(names)}")
+        else:
+            fail(key, f"must be a table of fractions or a list of species names, got {chosen!r}")
 
     def rain_width(self) -> float:
         """The width (m) over which "line" and "sieve" release: source_width, or the base 2 L of
@@ -169,18 +199,40 @@ class Deposition:
         return float(self.density) * math.pi * radius * radius
 
 
+def species_plan(cfg) -> np.ndarray:
+    """The species (indices in cfg.species) of the discs in drop order (seeded, a stream of its
+    own): all 0 with one species; deposition.species' list repeated to n_discs; or each disc
+    drawn with the fractions of deposition.species."""
+    dep, names = cfg.deposition, cfg.species_names
+    if dep.species is None:
+        return np.zeros(dep.n_discs, dtype=np.int32)
+    if isinstance(dep.species, dict):
+        fractions = np.array([float(dep.species.get(name, 0.0)) for name in names])
+        rng = np.random.default_rng([cfg.seed, 3])
+        return rng.choice(len(names), size=dep.n_discs, p=fractions / fractions.sum()).astype(np.int32)
+    return np.resize(np.array([names.index(name) for name in dep.species], dtype=np.int32), dep.n_discs)
+
+
 def release_plan(cfg) -> tuple[np.ndarray, np.ndarray]:
     """The diameters and horizontal offsets (from x0) of the discs in drop order (seeded).
 
     deposition.source = "point": offsets uniform in [-jitter, jitter]; "line": uniform over
     the rain's width (Deposition.rain_width) centred on x0; "sieve": the triangular density of
     a pile of that base, apex at x0. The rain has a stream of its own, so the diameters (and
-    a point source's offsets) are the same whatever the source.
+    a point source's offsets) are the same whatever the source. With species (species_plan),
+    disc k has the k-th draw of its species' distribution, each species a stream of its own
+    (species 0 the one stream of a world without species).
     """
     dep = cfg.deposition
     # one stream each, so that disc k does not depend on how many discs follow it
     sizes, jitter = (np.random.default_rng([cfg.seed, k]) for k in (0, 1))
     diameters = np.asarray(dep.diameters.sample(dep.n_discs, sizes), dtype=float)
+    if cfg.n_species > 1 or cfg.species_diameters(0) is not dep.diameters:
+        species = species_plan(cfg)
+        for s in range(cfg.n_species):
+            rng = np.random.default_rng([cfg.seed, 0] if s == 0 else [cfg.seed, 0, s])
+            draw = np.asarray(cfg.species_diameters(s).sample(dep.n_discs, rng), dtype=float)
+            diameters[species == s] = draw[species == s]
     offsets = jitter.uniform(-dep.jitter, dep.jitter, size=dep.n_discs)
     if dep.source != "point":
         rain, half = np.random.default_rng([cfg.seed, 2]), 0.5 * dep.rain_width()

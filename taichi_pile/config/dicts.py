@@ -100,8 +100,10 @@ def from_dict(cls, data: Any, prefix: str):
             if not isinstance(value, (list, tuple)):
                 fail(f"{prefix}{key}", f"must be a list of tables ([[{key}]] in TOML), got {value!r}")
             kwargs[key] = tuple(from_dict(items, v, f"{prefix}{key}[{k}].") for k, v in enumerate(value))
-        elif dataclasses.is_dataclass(default):
-            kwargs[key] = from_dict(type(default), value, f"{prefix}{key}.")
+        elif dataclasses.is_dataclass(default) or (f.metadata.get("section") and value is not None):
+            # a section, or an optional one (default None, its class in the field's metadata)
+            section = type(default) if dataclasses.is_dataclass(default) else f.metadata["section"]
+            kwargs[key] = from_dict(section, value, f"{prefix}{key}.")
         elif "tuple" in str(f.type) and isinstance(value, (list, tuple)):
             kwargs[key] = tuple(_as_float(v) for v in value)
         elif isinstance(default, tuple):

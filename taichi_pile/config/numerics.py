@@ -13,7 +13,7 @@ from .checks import boolean, fail, integer, one_of, positive
 INTEGRATORS = ("gear5",)
 GEAR_CORRECTORS = ("velocity", "position")
 COLOUR_MODES = ("order", "speed", "displacement", "contact_mode", "size", "fixed", "event", "stress",
-                "photoelastic")
+                "photoelastic", "species")
 KERNEL_MODES = ("auto", "serial", "parallel")
 
 

@@ -45,7 +45,7 @@ def check_walls_in_period(cfg: Config) -> None:
     length = cfg.domain.periodic_x
     if not length:
         return
-    r = cfg.deposition.diameters.largest / 2
+    r = cfg.largest_diameter / 2
     n_own = len(cfg.walls)
     for w, wall in enumerate(cfg.all_walls):
         key = f"walls[{w}]" if w < n_own else "container"
@@ -61,7 +61,7 @@ def check_release_clear(cfg: Config) -> None:
     """A disc of the largest radius released at the drop point (with the jitter) touches no
     wall and no glued disc at t = 0."""
     dep = cfg.deposition
-    reach = dep.diameters.largest / 2 + dep.jitter
+    reach = cfg.largest_diameter / 2 + dep.jitter
     n_own = len(cfg.walls)
     for w, wall in enumerate(cfg.all_walls):
         for point in dep.release_points(reach):  # the drop point, or along a line or sieve

@@ -43,8 +43,8 @@ class TimeStepCheck:
         cfg = self.cfg
         glued = (cfg.material,) if self.has_glued else ()  # a glued disc: the discs' material, infinite mass
         fixed = (cfg.floor_material, *glued, *self.wall_materials, *extra_fixed)
-        rep = laws.discs_time_step_report(cfg.material, fixed, cfg.dt, cfg.rotation, *self.disc_sizes,
-                                          laws.impact_speed(cfg))
+        rep = laws.worst_report([laws.discs_time_step_report(mat, fixed, cfg.dt, cfg.rotation, *self.disc_sizes,
+                                                             laws.impact_speed(cfg)) for mat in cfg.pair_materials])
         why = laws.time_step_problem(rep)
         if why:
             raise ValueError(f"{key}: with discs of {self.disc_sizes[0][1]:.3g} to {self.disc_sizes[1][1]:.3g} kg, "

@@ -7,7 +7,10 @@ the Coulomb spring of LAMMPS gran/hooke/history) and, with rotation, its rolling
 Materials picks the law of a material and hands it its constants; ContactForces.contact applies
 them to one contact, whatever the partner; _contact adds the contact's history record.
 The floor is a material of its own (index FLOOR); disc-disc contacts use index DISC; each
-distinct wall material has an index from FIRST_WALL_MATERIAL on. A wall is met like the floor
+distinct wall material has an index from FIRST_WALL_MATERIAL on. In a world of several species
+(config/species.py) a disc-disc contact's material is its pair's, looked up in one small table
+by the two discs' species (Materials.pair_of): DISC for species 0 with itself, the other pairs
+from FIRST_PAIR_MATERIAL on. A wall is met like the floor
 (infinite mass, the disc's own mass in the laws) at the closest point of its segment, and so is
 a glued disc by its partners (engine/state.py: its contact mass is "infinite").
 """
@@ -17,6 +20,7 @@ import taichi as ti
 
 from .. import laws
 from ..config import MAX_WALL_MATERIALS, Material
+from ..config.species import MAX_SPECIES
 from . import law_funcs as lawf
 from .contacts import STATIC
 from .errors import ERR_CONTACT_OVERFLOW
@@ -25,6 +29,9 @@ DISC = 0
 FLOOR = 1
 FIRST_WALL_MATERIAL = 2
 N_MATERIALS = FIRST_WALL_MATERIAL + MAX_WALL_MATERIALS  # the disc's, the floor's and the walls
+# the pairs of species other than (0, 0), in a world of several species
+FIRST_PAIR_MATERIAL = N_MATERIALS
+N_PAIR_MATERIALS = MAX_SPECIES * (MAX_SPECIES + 1) // 2 - 1
 
 # the indices of laws.NORMAL_LAWS, laws.TANGENTIAL_LAWS and laws.ROLLING_LAWS
 HOOKE, HERTZ = (laws.NORMAL_LAWS.index(n) for n in ("hooke", "hertz"))
@@ -43,11 +50,15 @@ class Materials:
     and (the paper's rule) 2 sqrt(m_small 8 G*), which the record keeps and the laws multiply
     by sqrt(a) at the contact radius a = sqrt(R_eff delta_n) of the step (docs/laws.md 4)."""
 
-    def __init__(self, hertz: bool = False):
+    def __init__(self, hertz: bool = False, species: bool = False):
         # compiled in: a world with a Hertzian material (uses_hertz); a Hookean world's kernels
         # hold no Hertz code, so its contacts cost what they did before the law was added
         self.hertz = hertz
-        f64, m = ti.f64, N_MATERIALS
+        # compiled in: a world of several species, whose pairs look up their material
+        self.species = species
+        f64, m = ti.f64, N_MATERIALS + (N_PAIR_MATERIALS if species else 0)
+        if species:
+            self.pair_material = ti.field(ti.i32, shape=(MAX_SPECIES, MAX_SPECIES))
         self.k_n = ti.field(f64, shape=m)
         self.k_t = ti.field(f64, shape=m)
         self.zeta = ti.field(f64, shape=m)
@@ -83,14 +94,42 @@ class Materials:
         self.mu_r[index] = mat.mu_r
         self.eta_r[index] = mat.eta_r
 
+    def set_pairs(self, materials: dict[tuple[int, int], Material]) -> None:
+        """The pair table of a world of several species: materials[(a, b)], a <= b, the
+        material of species a with species b; (0, 0) is DISC's (set apart by `set`)."""
+        index = FIRST_PAIR_MATERIAL
+        for (a, b), mat in sorted(materials.items()):
+            p = DISC
+            if (a, b) != (0, 0):
+                p, index = index, index + 1
+                self.set(p, mat)
+            self.pair_material[a, b] = p
+            self.pair_material[b, a] = p
+
+    @ti.func
+    def pair_of(self, species_a, species_b):
+        """The material index of a disc-disc contact of these species (DISC in a world of one)."""
+        p = DISC
+        if ti.static(self.species):
+            p = self.pair_material[species_a, species_b]
+        return p
+
+    @ti.func
+    def is_pair(self, p):
+        """Whether material p is a disc-disc contact's (not the floor's or a wall's)."""
+        pair = p == DISC
+        if ti.static(self.species):
+            pair = pair or p >= FIRST_PAIR_MATERIAL
+        return pair
+
     @ti.func
     def damping(self, p, m_i, m_j):
         """(gamma_n, gamma_t) of a contact of material p between discs of contact masses m_i
-        and m_j (DISC; the floor and the walls: m_i alone). They stay the same while the
+        and m_j (a pair's; the floor and the walls: m_i alone). They stay the same while the
         contact lasts, so its record keeps them."""
         m_eff = m_i
         m_small = m_i
-        if p == DISC:
+        if self.is_pair(p):
             m_eff = lawf.reduced_mass(m_i, m_j)
             m_small = ti.min(m_i, m_j)
         return ti.Vector([lawf.normal_damping(self.zeta[p], m_eff, self.k_n[p]), self.gamma_t_of(p, m_small)])
@@ -192,7 +231,7 @@ class ContactForces:
         """The laws of one contact of disc i with a partner at the predicted state (docs/laws.md),
         the same for every partner: a disc, a glued disc, the floor or a wall.
 
-        p: material (DISC, FLOOR or a wall's); n: unit normal from the partner to i; delta_n:
+        p: material (a pair's, FLOOR or a wall's); n: unit normal from the partner to i; delta_n:
         the overlap; v_rel: v_i - v_partner; damping: the pair's (gamma_n, gamma_t)
         (Materials.damping); spin: R_i w_i + R_j w_j and roll: (omega_i - omega_j, R_eff, I_r),
         used with rotation, except R_eff, which the Hertzian law always needs; the history
@@ -341,6 +380,9 @@ class ContactForces:
             if dist2 < reach * reach:
                 dist = ti.sqrt(dist2)
                 n = d / dist
+                p = DISC
+                if ti.static(discs.has_species):
+                    p = self.materials.pair_of(discs.species[a], discs.species[b])
                 m_a, m_b = discs.contact_mass[a], discs.contact_mass[b]
                 w_a, w_b = 0.0, 0.0
                 roll = ti.Vector([0.0, 0.0, 0.0])
@@ -348,12 +390,12 @@ class ContactForces:
                     roll[1] = lawf.effective_radius(r_a, r_b)
                 if ti.static(self.rotation):
                     w_a, w_b = discs.omega(a, dt), discs.omega(b, dt)
-                    if self.materials.rolling[DISC] != ROLL_NONE:  # else unused: spare the divisions
+                    if self.materials.rolling[p] != ROLL_NONE:  # else unused: spare the divisions
                         roll = ti.Vector([w_a - w_b, lawf.effective_radius(r_a, r_b), lawf.reduced_mass(
                             lawf.rolling_inertia(discs.inertia[a], m_a, r_a), lawf.rolling_inertia(discs.inertia[b], m_b, r_b))])
                 owns = a == i
                 f, f_t, static, gamma_t, gamma_n, torque_r, slope_r = self._contact(
-                    DISC, a, b, n, reach - dist, discs.velocity(a, dt) - discs.velocity(b, dt), m_a, m_b,
+                    p, a, b, n, reach - dist, discs.velocity(a, dt) - discs.velocity(b, dt), m_a, m_b,
                     r_a * w_a + r_b * w_b, roll, old, new, slot, table, dt, owns)
                 if owns:
                     f_i += f

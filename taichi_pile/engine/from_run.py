@@ -43,7 +43,8 @@ def simulation_from_run(cls, run, time: float | None = None, capacity: int | Non
         cfg = cfg.replace(container={"rough": False})
     sim = cls(cfg, capacity=max(snap.n_discs, int(capacity or 0), 1))
     sim.add_discs(snap.position, snap.radius, velocities=snap.velocity, masses=snap.mass,
-                  omegas=snap.omega if cfg.rotation else None, angles=snap.angle, frozen=snap.frozen)
+                  omegas=snap.omega if cfg.rotation else None, angles=snap.angle, frozen=snap.frozen,
+                  species=snap.species)
     sim.restore_contacts(snap.contacts)
     # the world's clock at the snapshot's step, so that walls move on from where they were
     sim.stepper.set_step(int(snap.step))

@@ -35,11 +35,12 @@ def structure(cfg, capacity: int, arch: str | None = None) -> dict:
     arch = arch or runtime.current_arch() or "cpu"
     return {"capacity": capacity, "rotation": cfg.rotation, "kernel_mode": kernel_mode_for(cfg, capacity, arch),
             "max_contacts": cfg.numerics.max_contacts, "max_neighbours": cfg.numerics.max_neighbours,
-            "periodic": cfg.domain.periodic_x > 0, "hertz": uses_hertz(cfg)}
+            "periodic": cfg.domain.periodic_x > 0, "hertz": uses_hertz(cfg),
+            "species": cfg.n_species > 1}
 
 
 def uses_hertz(cfg) -> bool:
     """Whether any material of cfg (the discs', the floor's, a wall's or a container's) has the
     Hertzian normal law: the kernels then hold its code (forces.Materials)."""
     walls = (w.material.resolve(cfg.material) for w in cfg.all_walls)
-    return any(m.normal == "hertz" for m in (cfg.material, cfg.floor_material, *walls))
+    return any(m.normal == "hertz" for m in (cfg.material, *cfg.pair_materials, cfg.floor_material, *walls))

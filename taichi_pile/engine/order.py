@@ -72,6 +72,8 @@ class DiscOrder:
             self._move(n, f, self.real)
         for f in ti.static((discs.frozen, discs.id_of)):
             self._move(n, f, self.integer)
+        if ti.static(discs.has_species):
+            self._move(n, discs.species, self.integer)
         ti.loop_config(serialize=True)
         for s in range(n):
             discs.slot_of[discs.id_of[s]] = s

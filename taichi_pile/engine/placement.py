@@ -26,13 +26,13 @@ DEEP_OVERLAP = 0.05
 
 
 def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, rotation: bool,
-                frozen=None) -> dict:
-    """The new discs' arrays as float64 (frozen as int32), checked; a bad one raises ValueError
-    naming it.
+                frozen=None, species=None, n_species: int = 1) -> dict:
+    """The new discs' arrays as float64 (frozen and species as int32), checked; a bad one
+    raises ValueError naming it.
 
     positions (N, 2), radii (N,), velocities (N, 2) or None (at rest), masses (N,) or None
-    (mass_of(radius), the configured rule), omegas and angles (N,) or None (0), frozen (N,)
-    bool or None (none glued).
+    (mass_of(radius, species), the configured rule), omegas and angles (N,) or None (0),
+    frozen (N,) bool or None (none glued), species (N,) indices below n_species or None (0).
     """
     # contiguous copies where needed (the kernels take C-ordered arrays; a slice of a
     # snapshot's arrays, or a transposed array, is not)
@@ -59,13 +59,25 @@ def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, r
         return a
 
     checked("positions", pos)
+    kinds = np.zeros(n, dtype=np.int32)
+    if species is not None:
+        given = np.asarray(species)
+        if given.shape != (n,) or not np.issubdtype(given.dtype, np.integer):
+            raise ValueError(f"species: must be an array of N = {n} integers like positions, got "
+                             f"{given.dtype} of shape {given.shape}")
+        bad = np.flatnonzero((given < 0) | (given >= n_species))
+        if len(bad):
+            raise ValueError(f"species[{bad[0]}]: must be a species index in [0, {n_species}) (cfg.species), "
+                             f"got {given[bad[0]]}")
+        kinds = given.astype(np.int32)
     r = checked("radii", column("radii", radii, (n,), np.nan), positive=True)
     arrays = {
         "positions": pos,
         "radii": r,
         "velocities": checked("velocities", column("velocities", velocities, (n, 2), 0.0)),
         "masses": checked("masses", column("masses", masses, (n,), np.nan) if masses is not None
-                          else np.array([mass_of(float(x)) for x in r], dtype=np.float64), positive=True),
+                          else np.array([mass_of(float(x), int(s)) for x, s in zip(r, kinds)], dtype=np.float64),
+                          positive=True),
         "omegas": checked("omegas", column("omegas", omegas, (n,), 0.0)),
         "angles": checked("angles", column("angles", angles, (n,), 0.0)),
     }
@@ -79,6 +91,7 @@ def disc_arrays(positions, radii, velocities, masses, omegas, angles, mass_of, r
         raise ValueError(f"velocities[{k}]: disc {k} is frozen (glued) and cannot move; give it no "
                          f"velocity or spin")
     arrays["frozen"] = glued.astype(np.int32)
+    arrays["species"] = kinds
     if not rotation and np.any(arrays["omegas"] != 0):
         k = int(np.flatnonzero(arrays["omegas"])[0])
         raise ValueError(f"omegas[{k}]: rotation is off (config rotation = false), so a disc "
@@ -102,7 +115,7 @@ class DiscPlacement:
     def add(self, start: int, a: dict) -> None:
         self.grid.check_period(max(float(a["radii"].max()), float(self.grid.r_max[None]) if start else 0.0))
         self._kernel_store(start, a["positions"], a["velocities"], a["radii"], a["masses"],
-                           a["angles"], a["omegas"], a["frozen"])
+                           a["angles"], a["omegas"], a["frozen"], a["species"])
         self.discs.count = start + len(a["radii"])  # with d.n, set by _kernel_store
         self._kernel_initial_forces(start, a["velocities"], a["omegas"], self.params.kernel_walls())
         ratio = float(self.deepest[None])
@@ -116,7 +129,7 @@ class DiscPlacement:
     @ti.kernel
     def _kernel_store(self, start: ti.i32, pos: ti.types.ndarray(), vel: ti.types.ndarray(),
                       radius: ti.types.ndarray(), mass: ti.types.ndarray(), phi: ti.types.ndarray(),
-                      omega: ti.types.ndarray(), frozen: ti.types.ndarray()):
+                      omega: ti.types.ndarray(), frozen: ti.types.ndarray(), species: ti.types.ndarray()):
         dt = self.params.dt[None]
         d = self.discs
         count = pos.shape[0]
@@ -127,6 +140,8 @@ class DiscPlacement:
             d.slot_of[i] = i
             d.mass[i] = mass[k]
             d.frozen[i] = frozen[k]
+            if ti.static(d.has_species):
+                d.species[i] = species[k]
             d.contact_mass[i] = INFINITE_MASS if frozen[k] else mass[k]
             d.inertia[i] = 0.5 * mass[k] * radius[k] * radius[k]
             g = ti.Matrix.zero(ti.f64, 5, 2)
@@ -190,7 +205,10 @@ class DiscPlacement:
                         w_a = d.omega(a, dt) if ti.static(self.rotation) else 0.0
                         roll = ti.Vector([omega[k] - w_a, lawf.effective_radius(r_b, r_a), lawf.reduced_mass(
                             lawf.rolling_inertia(d.inertia[b], m_b, r_b), lawf.rolling_inertia(d.inertia[a], m_a, r_a))])
-                        fc, tc = self._new_contact_force(DISC, reach - dist, dab / dist, v_b - d.velocity(a, dt),
+                        p = DISC
+                        if ti.static(d.has_species):
+                            p = self.forces.materials.pair_of(d.species[b], d.species[a])
+                        fc, tc = self._new_contact_force(p, reach - dist, dab / dist, v_b - d.velocity(a, dt),
                                                          m_b, m_a, r_b, r_b * omega[k] + w_a * r_a, roll, dt)
                         self.force[b] += fc
                         self.torque[b] += tc

@@ -13,8 +13,8 @@ import taichi as ti
 from .contacts import STATIC
 
 # the columns of the discs' array
-X, Y, R1X, R1Y, PHI, R1PHI, RADIUS, MASS, FX, FY, FROZEN = range(11)
-DISC_COLUMNS = 11
+X, Y, R1X, R1Y, PHI, R1PHI, RADIUS, MASS, FX, FY, FROZEN, SPECIES = range(12)
+DISC_COLUMNS = 12
 # the columns of the records' float and integer arrays
 FN, FT, OVERLAP, DELTA_T = range(4)
 PARTNER, MODE = range(2)
@@ -44,6 +44,7 @@ class Readback:
             "mass": disc[:, MASS].copy(),
             "force": disc[:, [FX, FY]],
             "frozen": disc[:, FROZEN] != 0.0,
+            "species": disc[:, SPECIES].astype(np.int32),
         }
         owner = np.repeat(np.arange(n, dtype=np.int32), count)
         # each record's place among its owner's: 0, 1, ..., count - 1 for every owner in turn
@@ -80,6 +81,9 @@ class Readback:
             disc[k, RADIUS], disc[k, MASS] = d.radius[s], d.mass[s]
             disc[k, FX], disc[k, FY] = d.force[0, s][0], d.force[0, s][1]  # row 0: the total
             disc[k, FROZEN] = ti.cast(d.frozen[s], ti.f64)
+            disc[k, SPECIES] = 0.0
+            if ti.static(d.has_species):
+                disc[k, SPECIES] = ti.cast(d.species[s], ti.f64)
             c = t.count[p, s]
             count[k] = c
             for q in range(c):

@@ -71,14 +71,14 @@ class Simulation:
         self._profiler = None
 
         self.errors = ErrorRecord()
-        self.discs = DiscState(self.capacity)
+        self.discs = DiscState(self.capacity, species=self.kernel_structure["species"])
         self.grid = NeighbourGrid(self.capacity, num.max_neighbours, num.skin, self.errors,
                                   blocks_for(self.arch, self.capacity) if parallel else None,
                                   periodic=self.kernel_structure["periodic"],
                                   spread=SPREAD if self.arch == "cpu" else 1)
         self.table = ContactTable(self.capacity, num.max_contacts, cfg.rotation)
         self.walls = WallSet(self.capacity, self.errors)
-        self.materials = Materials(hertz=self.kernel_structure["hertz"])
+        self.materials = Materials(hertz=self.kernel_structure["hertz"], species=self.kernel_structure["species"])
         self.forces = ContactForces(self.materials, cfg.rotation, blocks=parallel)
         # the serial kernel's lanes (lanes.py; the parallel kernel's sums use row 0 alone), the
         # renumbering in space for them and for the parallel kernel's blocks on the CPU
@@ -100,7 +100,10 @@ class Simulation:
         self.sizes = TimeStepCheck(cfg)
         self.stepper.set_parameters(cfg.dt, cfg.gravity, np.array(GEAR_COEFFICIENTS[cfg.gear_corrector]))
         self.stepper.stability_note = (PAPER_SAFE if as_safe_as_the_paper(cfg) else "consider a smaller dt or gamma_t")
-        self.materials.set(DISC, cfg.material)
+        self.materials.set(DISC, cfg.pair_material(0, 0))
+        if self.materials.species:
+            self.materials.set_pairs({(a, b): cfg.pair_material(a, b) for a in range(cfg.n_species)
+                                      for b in range(a, cfg.n_species)})
         self.materials.set(FLOOR, cfg.floor_material)
         self.grid.skin[None] = cfg.numerics.skin
         self.forces.floor[None] = int(cfg.domain.floor)
@@ -207,7 +210,7 @@ class Simulation:
         arguments.wall_motion(omega, remove_at, self.time, key)
         if self.cfg.domain.periodic_x:
             arguments.wall_in_period(a, b, velocity, centre, float(omega), remove_at - self.time,
-                                     self.cfg.domain.periodic_x, self.cfg.deposition.diameters.largest / 2, key)
+                                     self.cfg.domain.periodic_x, self.cfg.largest_diameter / 2, key)
         w = self.walls.add(a, b, self._material_index(material, key), velocity, centre, float(omega),
                            float(remove_at), self.time)
         self.grid.rebuild_requested[None] = 1  # the discs' wall lists must include it
@@ -246,30 +249,34 @@ class Simulation:
 
     # ---- adding discs ----------------------------------------------------------------------
     def add_disc(self, position, radius: float, velocity=(0.0, 0.0), omega: float = 0.0,
-                 mass: float | None = None, angle: float = 0.0) -> int:
+                 mass: float | None = None, angle: float = 0.0, species: int = 0) -> int:
         """Add a disc and return its index (its stable id and drop order).
 
-        mass defaults to the configured rule (cfg.deposition.mass, or density * pi R^2).
+        mass defaults to the configured rule (cfg.deposition.mass, or density * pi R^2, or its
+        species' own); species: an index in cfg.species (0: the first, or the only one).
         r2 is initialised from the disc's force at its initial state (gravity and the forces
         of the contacts it starts in, as new contacts), so that the motion is exact from the
         first step (docs/MODEL.md section 5).
         """
         ids = self.add_discs([position], [radius], velocities=[velocity], omegas=[omega],
-                             masses=None if mass is None else [mass], angles=[angle])
+                             masses=None if mass is None else [mass], angles=[angle],
+                             species=np.array([species]))
         return int(ids[0])
 
     def add_discs(self, positions, radii, velocities=None, masses=None, omegas=None, angles=None,
-                  frozen=None) -> np.ndarray:
+                  frozen=None, species=None) -> np.ndarray:
         """Add N discs from arrays in one pass and return their indices (stable ids, in order).
 
         positions (N, 2) m, radii (N,) m; velocities (N, 2) m/s (default at rest), masses (N,)
         kg (default the configured rule), omegas (N,) rad/s and angles (N,) rad (default 0);
         frozen (N,) bool: glued discs, which never move (at rest, they must be given no
-        velocity) and meet others as if of infinite mass (default none).
+        velocity) and meet others as if of infinite mass (default none); species (N,) each
+        disc's species, an index in cfg.species (default 0; docs/laws.md, "Species"), whose
+        mass rule the default masses follow.
         The same state, bit for bit, as N calls of add_disc (engine/placement.py), in O(N).
         """
         arrays = disc_arrays(positions, radii, velocities, masses, omegas, angles,
-                             self.cfg.deposition.mass_of, self.rotation, frozen)
+                             self.cfg.disc_mass, self.rotation, frozen, species, self.cfg.n_species)
         start, count = self.n_discs, len(arrays["radii"])
         if start + count > self.capacity:
             raise CapacityError(

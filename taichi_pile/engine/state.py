@@ -30,8 +30,11 @@ INFINITE_MASS = 1e200
 
 @ti.data_oriented
 class DiscState:
-    def __init__(self, capacity: int):
+    def __init__(self, capacity: int, species: bool = False):
         self.capacity = int(capacity)
+        # a world of several species (config/species.py) keeps each disc's: an index in
+        # cfg.species; a world of one has no such field (its kernels read none)
+        self.has_species = species
         f64, i32 = ti.f64, ti.i32
         self.gear = ti.Matrix.field(5, 2, f64)
         self.gear_phi = ti.Matrix.field(5, 1, f64)
@@ -54,6 +57,9 @@ class DiscState:
         for f in (self.gear, self.gear_phi, self.radius, self.mass, self.inertia, self.x_build,
                   self.frozen, self.contact_mass, self.id_of, self.slot_of):
             ti.root.dense(ti.i, self.capacity).place(f)
+        if species:
+            self.species = ti.field(i32)
+            ti.root.dense(ti.i, self.capacity).place(self.species)
         for f in (self.force, self.torque, self.stability_rate, self.n_static):  # a row a lane
             ti.root.dense(ti.ij, (LANES, self.capacity)).place(f)
         self.count = 0  # live discs: the one count, kept on the host (read on every event)

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..analysis.timeseries import FILE as TIMESERIES, TimeseriesRecorder
 from ..config import Config
-from ..config.deposition import release_plan  # (also imported from here by tests and examples)
+from ..config.deposition import release_plan, species_plan  # (also imported from here by tests and examples)
 from ..io import lock
 from ..io.rundir import Run, RunWriter
 from ..io.snapshot import RunError, file_digest
@@ -197,7 +197,7 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from, movie=None,
         if simulation is not None:
             raise RunError("simulation: cannot be given with start_from (the world holds the old pile)")
         old = Run(start_from)  # a missing or incomplete run raises, naming it
-        _check_same_material(cfg, old)
+        species = _old_species(cfg, old)
         pile = old.final
         _check_pile_fits(cfg, old, pile)
         if len(cfg.glued_discs[1]):  # they would come first and shift the pile's ids and records
@@ -205,7 +205,8 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from, movie=None,
                            "the pile of the first run keeps its own glued discs")
         sim = Simulation(cfg, capacity=pile.n_discs + cfg.deposition.n_discs)
         sim.add_discs(pile.position, pile.radius, velocities=pile.velocity, masses=pile.mass,
-                      omegas=pile.omega if cfg.rotation else None, angles=pile.angle, frozen=pile.frozen)
+                      omegas=pile.omega if cfg.rotation else None, angles=pile.angle, frozen=pile.frozen,
+                      species=species[pile.species])
         sim.restore_contacts(pile.contacts)
     else:
         sim = simulation if simulation is not None else Simulation(cfg)
@@ -256,16 +257,33 @@ def _remove_run(out: Path, start_from) -> None:
     lock.empty(out)
 
 
-def _check_same_material(cfg: Config, old: Run) -> None:
-    """The engine has one disc material for the world: a start-from run in another material
-    would silently give it to every disc of the old pile (a rough pile made slippery). Until
-    each disc keeps its own, such a run is refused, naming the keys that differ."""
-    mine, theirs = cfg.material, old.config.material
-    differ = [f"material.{f.name} = {getattr(theirs, f.name)!r} there, {getattr(mine, f.name)!r} here"
-              for f in dataclasses.fields(mine) if getattr(mine, f.name) != getattr(theirs, f.name)]
-    if differ:
-        raise RunError(f"start_from: the pile of {old.path} is of another material ({'; '.join(differ)}); "
-                       f"its discs would take this run's material: use the old run's material")
+def _old_species(cfg: Config, old: Run) -> np.ndarray:
+    """The species of this run (indices in cfg.species) that the old pile's species become,
+    by name; each must be here with the material it had there, so that no disc of the old
+    pile silently changes material (a rough pile made slippery). Without [[species]] in
+    either run, the one species is the discs' material, which must then be the same."""
+    theirs = old.config
+    if not cfg.species and not theirs.species:
+        mine, was = cfg.material, theirs.material
+        differ = [f"material.{f.name} = {getattr(was, f.name)!r} there, {getattr(mine, f.name)!r} here"
+                  for f in dataclasses.fields(mine) if getattr(mine, f.name) != getattr(was, f.name)]
+        if differ:
+            raise RunError(f"start_from: the pile of {old.path} is of another material ({'; '.join(differ)}); "
+                           f"its discs would take this run's material: use the old run's material, or give "
+                           f"each its own species ([[species]])")
+        return np.zeros(1, dtype=np.int32)
+    names, index = cfg.species_names, []
+    for s, name in enumerate(theirs.species_names):
+        if not cfg.species or name not in names:
+            raise RunError(f"start_from: the pile of {old.path} has discs of species {name!r}, which this "
+                           f"configuration lacks: add a [[species]] named {name!r} with the material it had "
+                           f"there, so that its discs keep it")
+        k = names.index(name)
+        if cfg.species_material(k) != theirs.species_material(s):
+            raise RunError(f"start_from: species {name!r} has another material here than in {old.path}; its "
+                           f"discs would change material: give species[{k}] the old run's keys")
+        index.append(k)
+    return np.array(index, dtype=np.int32)
 
 
 def _check_pile_fits(cfg: Config, old: Run, pile) -> None:
@@ -444,6 +462,7 @@ class _Deposition:
         dep, dt = cfg.deposition, cfg.dt
         self.dep = dep
         self.diameters, self.offsets = release_plan(cfg)
+        self.species = species_plan(cfg)
         self.snapshots = Periodic(steps_of(cfg.output.snapshot_every, dt))
         self.checks = Periodic(steps_of(dep.settle_check, dt))
         self.interval = steps_of(dep.interval, dt)
@@ -666,7 +685,7 @@ class _Deposition:
                                       f"{self.dep.max_wait} s")
             return
         self.blocked_since = None
-        sim.add_disc(position=where, radius=r)
+        sim.add_disc(position=where, radius=r, species=int(self.species[k]))
         self.released += 1
         self.last_release = sim.step_count
 

@@ -12,7 +12,7 @@ Formats (`format=`):
     "vtk"          a VTU file a frame (written with meshio) and a PVD index of them (ParaView's
                    time series): `path` names the .pvd, the frames are <stem>_NNNNNN.vtu next to
                    it. Points 0..N-1 are the discs (point data id, radius, velocity, order,
-                   contacts); points N.. are the feet of the floor and wall contacts ((x, 0, 0)
+                   species, contacts); points N.. are the feet of the floor and wall contacts ((x, 0, 0)
                    on the floor, the closest point of the segment on a wall), with id = 0 and
                    radius 0. The contact network is one line cell a contact with
                    cell data normal_force, tangential_force, overlap and static (1 = sticking).
@@ -26,7 +26,8 @@ Formats (`format=`):
 Conventions common to all formats: SI units; id = disc index + 1 (LAMMPS wants ids from 1;
 the same ids everywhere so that files of different formats can be matched); z = 0 for every
 disc; order is the drop order (0 first); contacts is the number of live contacts of the disc,
-floor contacts included. Frames ("all", "final", or "T0:T1" for the frames with
+floor contacts included; a disc's species (its index in the run's [[species]]) is the
+"species" point data in VTK and the atom type (species + 1) in the LAMMPS files. Frames ("all", "final", or "T0:T1" for the frames with
 T0 <= time <= T1, either end may be left out) come as stored: display frames in float32
 (written here with 17 significant digits, so they read back exactly), the final state in float64.
 """
@@ -162,10 +163,15 @@ def _write_dump(fh, snaps: Iterable[Snapshot]) -> None:
                  f"ITEM: BOX BOUNDS ff ff pp\n{_g(xlo)} {_g(xhi)}\n{_g(ylo)} {_g(yhi)}\n{_g(zlo)} {_g(zhi)}\n"
                  f"ITEM: ATOMS {DUMP_COLUMNS}\n")
         pos, vel = _num(snap.position), _num(snap.velocity)
-        table = np.column_stack([np.arange(1, n + 1), np.ones(n), pos, np.zeros(n), _num(snap.radius),
+        table = np.column_stack([np.arange(1, n + 1), lammps_types(snap), pos, np.zeros(n), _num(snap.radius),
                                  vel, np.zeros(n), _num(snap.omega), _num(snap.mass), snap.order,
                                  contacts_per_disc(snap)])
         np.savetxt(fh, table, fmt=["%d", "%d"] + ["%.17g"] * 9 + ["%d", "%d"])
+
+
+def lammps_types(snap: Snapshot) -> np.ndarray:
+    """Each disc's LAMMPS atom type: its species + 1 (types count from 1; one species: 1)."""
+    return np.asarray(snap.species, dtype=np.int64) + 1
 
 
 def lammps_density(snap: Snapshot) -> np.ndarray:
@@ -178,7 +184,7 @@ def lammps_density(snap: Snapshot) -> np.ndarray:
 
 def write_lammps_data(snap: Snapshot, path: str | Path, title: str = "taichi-pile") -> None:
     """One state as a LAMMPS data file for `atom_style sphere` with `dimension 2` and
-    `units si`: one atom type, the box of _box (z thin around 0, to be periodic in z), the
+    `units si`: an atom type a species (lammps_types), the box of _box (z thin around 0, to be periodic in z), the
     Atoms section `id type diameter density x y z` and the Velocities section
     `id vx vy vz wx wy wz` (wz = the disc's angular velocity).
 
@@ -192,11 +198,11 @@ def write_lammps_data(snap: Snapshot, path: str | Path, title: str = "taichi-pil
     (xlo, xhi), (ylo, yhi), (zlo, zhi) = _box(snap)
     head = (f"LAMMPS data file: {title}, t = {_g(snap.time)} s, step {snap.step} "
             f"(atom_style sphere, dimension 2, units si)\n\n"
-            f"{n} atoms\n1 atom types\n\n"
+            f"{n} atoms\n{int(lammps_types(snap).max(initial=1))} atom types\n\n"
             f"{_g(xlo)} {_g(xhi)} xlo xhi\n{_g(ylo)} {_g(yhi)} ylo yhi\n{_g(zlo)} {_g(zhi)} zlo zhi\n\n")
     ids = np.arange(1, n + 1)
     pos, vel = _num(snap.position), _num(snap.velocity)
-    atoms = np.column_stack([ids, np.ones(n), 2.0 * _num(snap.radius), lammps_density(snap), pos, np.zeros(n)])
+    atoms = np.column_stack([ids, lammps_types(snap), 2.0 * _num(snap.radius), lammps_density(snap), pos, np.zeros(n)])
     velocities = np.column_stack([ids, vel, np.zeros((n, 3)), _num(snap.omega)])
 
     def write(fh):
@@ -253,6 +259,7 @@ def vtk_mesh(snap: Snapshot):
         "radius": padded(_num(snap.radius)),
         "velocity": np.vstack([vel, np.zeros((len(floor), 3))]),
         "order": padded(np.asarray(snap.order, dtype=np.int64), -1),
+        "species": padded(np.asarray(snap.species, dtype=np.int64), -1),
         "contacts": padded(contacts_per_disc(snap)),
     }
     cell_data = {

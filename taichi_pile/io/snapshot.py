@@ -54,6 +54,8 @@ class Snapshot:
     walls: (W, 4) every wall segment where it is at this time, (a_x, a_y, b_x, b_y), in the
     simulation's wall order (contact j = -2 - w is wall w); wall_active: (W,) False once a
     wall has been removed (an opened gate). floor: whether the floor y = 0 is there.
+    species: (N,) each disc's species, an index in its configuration's cfg.species (0 in a
+    world of one species; a frame file holds it only when some disc is of another).
     """
 
     time: float
@@ -71,10 +73,13 @@ class Snapshot:
     walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     wall_active: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     floor: bool = True
+    species: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.frozen is None:
             self.frozen = np.zeros(len(self.radius), dtype=bool)
+        if self.species is None:
+            self.species = np.zeros(len(self.radius), dtype=np.int32)
         self.walls = np.asarray(self.walls, dtype=float).reshape(-1, 4)
         self.wall_active = np.asarray(self.wall_active, dtype=bool).reshape(-1)
         self.floor = bool(self.floor)
@@ -97,6 +102,8 @@ class Snapshot:
         for f in fields(self):
             if f.name in ("time", "step", "contacts", "floor"):
                 continue
+            if f.name == "species" and not np.any(self.species):
+                continue  # one species: the frame is the file it was before species existed
             a = np.asarray(getattr(self, f.name))
             arrays[f.name] = a.astype(fdt) if a.dtype.kind == "f" else a
         for f in fields(self.contacts):
@@ -126,7 +133,7 @@ class Snapshot:
         that decodes but does not hold one consistent state is refused, naming it."""
         n, m = self.n_discs, len(self.contacts)
         per_disc = {"radius": (n,), "position": (n, 2), "velocity": (n, 2), "force": (n, 2), "angle": (n,), "omega": (n,),
-                    "mass": (n,), "order": (n,), "frozen": (n,)}
+                    "mass": (n,), "order": (n,), "frozen": (n,), "species": (n,)}
         for name, shape in per_disc.items():
             if np.shape(getattr(self, name)) != shape:
                 raise RunError(f"{path}: not a readable snapshot frame ({name} has shape "
@@ -142,7 +149,8 @@ class Snapshot:
     def from_arrays(cls, data) -> "Snapshot":
         """The snapshot of a frame's arrays (`npz_arrays`, or an open .npz file), by name."""
         contacts = Contacts(**{f.name: data["contact_" + f.name] for f in fields(Contacts)})
-        # frames written before walls existed have no frozen/walls/floor: the defaults
+        # frames written before walls existed have no frozen/walls/floor, and a frame of one
+        # species none: the defaults
         kw = {f.name: data[f.name] for f in fields(cls)
               if f.name not in ("time", "step", "contacts", "floor") and f.name in data}
         floor = bool(data["floor"]) if "floor" in data else True

@@ -417,6 +417,8 @@ class View:
     gravity: tuple[float, float] | None = None
     # the mark on a turning drum's rim (the configuration's drum with omega != 0), or None
     drum_mark: DrumMark | None = None
+    # colour_by="species": each species' colour, "#rrggbb" (the configuration's; None: a palette)
+    species_colours: tuple[str, ...] | None = None
 
     @classmethod
     def for_snapshots(cls, final: Snapshot, width: int = 1280, height: int | None = None,
@@ -480,7 +482,8 @@ class View:
         gravity = None if config is None else tuple(float(v) for v in config.gravity)
         return cls(cam, int(n_order), float(speed_max), (r_lo, max(r_hi, r_lo * (1 + 1e-9))),
                    (1e-3 * diameter, diameter), float(force_scale), rotation, reference=reference,
-                   gravity=gravity, drum_mark=None if config is None else DrumMark.of(config))
+                   gravity=gravity, drum_mark=None if config is None else DrumMark.of(config),
+                   species_colours=None if config is None else config.species_colours)
 
     @classmethod
     def for_config(cls, config, width: int = 1280, height: int | None = None, n_order: int | None = None,
@@ -506,7 +509,8 @@ class View:
         view = cls(Camera.framing((0.0, 0.0), (1.0, 1.0), width, height), max(n, 1),
                    float(math.sqrt(2.0 * g * max(dep.drop_point[1], 1e-6))),
                    (r_lo, max(r_hi, r_lo * (1 + 1e-9))), (1e-3 * diameter, diameter), scale, rotation,
-                   gravity=tuple(float(v) for v in config.gravity), drum_mark=DrumMark.of(config))
+                   gravity=tuple(float(v) for v in config.gravity), drum_mark=DrumMark.of(config),
+                   species_colours=config.species_colours)
         return view
 
     @classmethod
@@ -593,4 +597,5 @@ class View:
         view = cls.for_snapshots(final, width, max(height, 2), None, (), force_scale, show_rotation,
                                  (), movie.reference)
         return dataclasses.replace(view, n_order=movie.n_order, radius_range=movie.radius_range,
-                                   speed_max=movie.speed_max, drum_mark=movie.drum_mark)
+                                   speed_max=movie.speed_max, drum_mark=movie.drum_mark,
+                                   species_colours=movie.species_colours)

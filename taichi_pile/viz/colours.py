@@ -14,6 +14,7 @@ import numpy as np
 
 from ..analysis.stress import pressure, principal_stresses, stress
 from ..config import COLOUR_MODES
+from ..config.species import PALETTE
 from ..io.snapshot import Snapshot
 from .camera import RenderError, View
 
@@ -201,6 +202,14 @@ def _fixed(snap: Snapshot, view: View, previous, colour) -> np.ndarray:
     return np.repeat(rgb[None, :], snap.n_discs, axis=0)
 
 
+def _by_species(snap: Snapshot, view: View, previous, colour) -> np.ndarray:
+    """Each disc in its species' colour (the configuration's [[species]], else the palette)."""
+    named = view.species_colours or ()
+    table = [parse_colour(named[k] if k < len(named) else PALETTE[k % len(PALETTE)])
+             for k in range(int(np.max(snap.species, initial=0)) + 1)]
+    return np.asarray(table, dtype=np.float32)[np.asarray(snap.species, dtype=np.int64)]
+
+
 def _by_stress(snap: Snapshot, view: View, previous, colour) -> np.ndarray:
     """Each disc's Love-Weber pressure (analysis.stress, the disc's own area), 0 to the top of
     stress_scales."""
@@ -229,6 +238,7 @@ _COLOURINGS: dict[str, Callable[..., np.ndarray]] = {
     "event": _by_event,
     "stress": _by_stress,
     "photoelastic": _by_photoelastic,
+    "species": _by_species,
 }
 
 if set(_COLOURINGS) != set(COLOUR_MODES):  # config.COLOUR_MODES and the renderer must agree
