@@ -8,6 +8,11 @@ configuration (config/containers.py) turns them into walls with a material and a
   left bottom -> right bottom -> right top (-> left top with the lid).
 - silo: a box whose floor has an orifice of width o centred at x; the floor is two segments,
   and a gate (the orifice's own segment) closes it until the configuration removes it.
+- hopper: two side walls of height h down to a funnel, two walls inclined at theta (deg from
+  horizontal) down to an outlet of width o centred at x, and a channel of two vertical walls of
+  length c below the outlet, its lower end at height y0; a gate (the outlet's own segment)
+  closes the outlet until the configuration removes it. The funnel is (w - o) tan(theta) / 2
+  high. Inside it, above the gate, is the region random_placement fills.
 - incline: one segment of length L at angle theta (deg, counter-clockwise from +x: theta > 0
   rises to the right), centred at x, its lower end at height y0; optionally a rough bed of
   touching glued discs of diameter d lying on its upper side, each touching the line.
@@ -51,6 +56,29 @@ def silo(x: float, y0: float, width: float, height: float, orifice: float,
     if lid:
         segments.append(((right, top), (left, top)))
     return segments, ((o_left, y0), (o_right, y0))
+
+
+def hopper(x: float, y0: float, width: float, height: float, orifice: float, angle_deg: float,
+           channel: float) -> tuple[list[Segment], Segment]:
+    """The walls of a hopper and its gate: (walls, gate). Each side is one chain, from the top
+    of its side wall down the funnel to the outlet's edge and down the channel (no channel
+    segment when channel = 0); the gate spans the outlet [x - o/2, x + o/2] at the funnel's foot."""
+    outlet = y0 + channel
+    shoulder = outlet + hopper_funnel_height(width, orifice, angle_deg)
+    top = shoulder + height
+    segments = []
+    for side in (-1, 1):  # the left chain, then the right one
+        chain = [(x + side * width / 2, top), (x + side * width / 2, shoulder), (x + side * orifice / 2, outlet)]
+        if channel > 0:
+            chain.append((x + side * orifice / 2, y0))
+        segments += list(zip(chain, chain[1:]))
+    return segments, ((x - orifice / 2, outlet), (x + orifice / 2, outlet))
+
+
+def hopper_funnel_height(width: float, orifice: float, angle_deg: float) -> float:
+    """The height of a funnel from an outlet of width o up to width w, its walls at angle theta
+    from horizontal: (w - o) tan(theta) / 2."""
+    return (width - orifice) * math.tan(math.radians(angle_deg)) / 2
 
 
 def incline_direction(angle_deg: float) -> Point:
@@ -121,3 +149,77 @@ def wall_x_reach(a: Point, b: Point, velocity: Point, centre: Point, omega: floa
         lo, hi = min(a[0], b[0]), max(a[0], b[0])
     drift = velocity[0] * duration if velocity[0] else 0.0
     return lo + min(drift, 0.0), hi + max(drift, 0.0)
+
+
+# The densest random sequential placement of equal discs in the plane covers this fraction of it
+# (the 2D jamming limit of random sequential adsorption); no random placement of discs goes further.
+RSA_LIMIT = 0.547
+
+
+def polygon_area(vertices: np.ndarray) -> float:
+    """The area of a simple polygon (the shoelace formula)."""
+    x, y = np.asarray(vertices, float).T
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def random_placement(vertices: np.ndarray, radii: np.ndarray, rng: np.random.Generator,
+                     tries: int = 2000, chunk: int = 256) -> tuple[np.ndarray, int]:
+    """Discs of these radii at random places inside a convex polygon (vertices counter-clockwise),
+    no two overlapping and each wholly inside: random sequential placement, the largest discs
+    first. In each round the next `chunk` discs still without a place (in that order) draw one
+    uniform candidate each; a candidate is taken when it lies inside, clear of the discs placed
+    and of the candidates taken before it in the round. A disc that has drawn `tries` candidates
+    in vain ends the placement. Returns (positions (N, 2), placed): the discs without a place
+    are NaN (all have one when placed = N). A cell grid of side twice the largest radius keeps
+    each test to the 3 x 3 cells about a candidate, so N discs take O(N) work."""
+    vertices = np.asarray(vertices, float)
+    radii = np.asarray(radii, float)
+    n = len(radii)
+    positions = np.full((n, 2), np.nan)
+    if n == 0:
+        return positions, 0
+    edge = np.roll(vertices, -1, axis=0) - vertices
+    inward = np.stack([-edge[:, 1], edge[:, 0]], axis=1) / np.hypot(*edge.T)[:, None]
+    offset = np.einsum("ij,ij->i", inward, vertices)  # inside by r: inward . p - offset >= r
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    cell = 2 * radii.max()
+    shape = tuple(np.ceil((hi - lo) / cell).astype(int) + 3)  # a ring of empty cells around it
+    # the most centres one cell can hold, pairwise at least the smallest diameter apart: the
+    # densest packing (0.9069) of discs of that diameter in the cell grown by it
+    d_min = 2 * radii.min()
+    slots = int(math.ceil(1.16 * (cell / d_min + 1) ** 2)) + 1
+    members = np.full(shape + (slots,), -1, dtype=np.int64)
+    counts = np.zeros(shape, dtype=np.int64)
+    around = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)])
+    pending = np.argsort(-radii, kind="stable")  # the discs without a place, largest first
+    drawn = np.zeros(n, dtype=np.int64)
+    while len(pending):
+        k = pending[:chunk]
+        r = radii[k]
+        drawn[k] += 1
+        p = rng.uniform(lo, hi, size=(len(k), 2))
+        ok = np.all(p @ inward.T - offset >= r[:, None], axis=1)
+        c = ((p - lo) / cell).astype(int) + 1
+        c = np.clip(c, 0, np.array(shape) - 1)  # (a candidate outside is refused by ok already)
+        near = members[c[:, None, 0] + around[:, 0], c[:, None, 1] + around[:, 1]].reshape(len(k), -1)
+        other = np.maximum(near, 0)
+        gap = np.hypot(*(p[:, None, :] - positions[other]).transpose(2, 0, 1))
+        ok &= np.all((near < 0) | (gap > r[:, None] + radii[other]), axis=1)
+        # among the round's candidates, each gives way to a clear one before it that it overlaps
+        apart = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1)) > r[:, None] + r[None, :]
+        earlier = np.tri(len(k), k=-1, dtype=bool) & ok[None, :]
+        ok &= ~np.any(earlier & ~apart, axis=1)
+        taken = k[ok]
+        positions[taken] = p[ok]
+        cells = c[ok]
+        flat = np.ravel_multi_index((cells[:, 0], cells[:, 1]), shape)
+        by_cell = np.argsort(flat, kind="stable")
+        first = np.searchsorted(flat[by_cell], flat[by_cell])
+        rank = np.empty(len(flat), dtype=np.int64)
+        rank[by_cell] = np.arange(len(flat)) - first
+        members[cells[:, 0], cells[:, 1], counts[cells[:, 0], cells[:, 1]] + rank] = taken
+        np.add.at(counts, (cells[:, 0], cells[:, 1]), 1)
+        pending = np.concatenate([k[~ok], pending[chunk:]])
+        if len(pending) and drawn[pending[:chunk]].max() >= tries:
+            break
+    return positions, n - len(pending)

@@ -82,6 +82,10 @@ class Deposition:
     kinetic energy below `settle_energy` J; tested every `settle_check` s), but never later
     than `max_wait` s after the previous release. After the last release the run goes on until
     the pile has settled by the same test, at most `final_settle_max` seconds.
+    release = "fill": all n_discs at once at t = 0, at rest, at random places, none overlapping
+    another, inside the container's fill region (Container.fill_region: a hopper above its
+    gate, a box, a silo, a drum), seeded by cfg.seed; the run then ends as after the last
+    release, but not before the container's gate opens (container.open_at).
     Each disc has `mass` (kg), or, if `density` (kg/m^2) is set, m = density pi R^2.
     source: where along x the discs are released, at height h0 (docs/analysis.md, "Rained
     piles"): "point" (the paper's: x0 plus the jitter), "line" (x drawn uniformly over
@@ -122,7 +126,7 @@ class Deposition:
             positive(f"{prefix}.mass", self.mass)
         else:
             positive(f"{prefix}.density", self.density)
-        one_of(f"{prefix}.release", self.release, ("interval", "settled"))
+        one_of(f"{prefix}.release", self.release, ("interval", "settled", "fill"))
         positive(f"{prefix}.interval", self.interval)
         positive(f"{prefix}.settle_energy", self.settle_energy)
         positive(f"{prefix}.settle_check", self.settle_check)

@@ -59,8 +59,10 @@ def check_walls_in_period(cfg: Config) -> None:
 
 def check_release_clear(cfg: Config) -> None:
     """A disc of the largest radius released at the drop point (with the jitter) touches no
-    wall and no glued disc at t = 0."""
+    wall and no glued disc at t = 0. (release = "fill" releases none there.)"""
     dep = cfg.deposition
+    if dep.release == "fill":
+        return
     reach = dep.diameters.largest / 2 + dep.jitter
     n_own = len(cfg.walls)
     for w, wall in enumerate(cfg.all_walls):

@@ -41,7 +41,9 @@ import numpy as np
 
 from ..analysis.timeseries import FILE as TIMESERIES, TimeseriesRecorder
 from ..config import Config
+from ..config.checks import fail
 from ..config.deposition import release_plan  # (also imported from here by tests and examples)
+from .. import geometry
 from ..io import lock
 from ..io.rundir import Run, RunWriter
 from ..io.snapshot import RunError, file_digest
@@ -84,9 +86,13 @@ def wall_speed(cfg: Config) -> float:
 def speed_bound(cfg: Config, position: np.ndarray, time: float) -> np.ndarray:
     """The largest speed a disc at `position` (N, 2) can have come by: the energy of its fall
     from the drop point there (with a periodic x the x-part of gravity instead gives g_x t:
-    the wrap takes no energy), and the walls' motion."""
+    the wrap takes no energy), and the walls' motion. With release = "fill" a disc may start
+    anywhere in the fill region: the fall is from its highest corner (along gravity) then."""
     g = np.asarray(cfg.gravity, float)
     drop = np.asarray(cfg.deposition.drop_point, float)
+    if cfg.deposition.release == "fill":
+        starts = np.vstack([drop, cfg.container.fill_region(cfg.deposition.drop_point)])
+        drop = starts[int(np.argmin(starts @ g))]
     if cfg.domain.periodic_x:
         fall = g[1] * (position[:, 1] - drop[1])  # the work of gravity per unit mass
         extra = abs(g[0]) * time
@@ -105,11 +111,39 @@ def escaped(cfg: Config, position: np.ndarray, radius: np.ndarray) -> tuple[np.n
         return (np.hypot(position[:, 0] - cx, position[:, 1] - cy) - radius > c.radius,
                 f"the drum (centre ({cx:g}, {cy:g}), radius {c.radius:g} m)")
     if c.kind == "box" and c.lid:
-        x, top = c.centre_x(drop), c.bottom + c.height
-        gap = np.maximum(np.abs(position[:, 0] - x) - c.width / 2,
-                         np.maximum(c.bottom - position[:, 1], position[:, 1] - top))
-        return gap > radius, f"the box with a lid (x in {x:g} +- {c.width / 2:g} m, y in [{c.bottom:g}, {top:g}] m)"
+        x, bottom, half, top = c.centre_x(drop), c.value("bottom"), c.value("width") / 2, c.top()
+        gap = np.maximum(np.abs(position[:, 0] - x) - half,
+                         np.maximum(bottom - position[:, 1], position[:, 1] - top))
+        return gap > radius, f"the box with a lid (x in {x:g} +- {half:g} m, y in [{bottom:g}, {top:g}] m)"
     return np.zeros(len(position), bool), ""
+
+
+def fill_plan(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """deposition.release = "fill": the discs' positions (N, 2) and diameters (N,) in drop order,
+    at random places inside the container's fill region, none overlapping another or a wall
+    (geometry.random_placement, seeded by cfg.seed). The diameters are release_plan's.
+
+    Refused (ConfigError naming deposition.n_discs) when the discs cover more of the region than
+    any random placement can (geometry.RSA_LIMIT), or when the placement finds no room for one
+    of them within its bounded tries: the region's capacity for these discs is then the number
+    it placed."""
+    dep, c = cfg.deposition, cfg.container
+    diameters, _ = release_plan(cfg)
+    region = c.fill_region(dep.drop_point)
+    radii = diameters / 2
+    area, covered = geometry.polygon_area(region), float(np.sum(np.pi * radii**2))
+    where = f"the {c.kind}'s fill region ({area:.4g} m^2)"
+    if covered > geometry.RSA_LIMIT * area:
+        capacity = int(geometry.RSA_LIMIT * area / (covered / len(radii)))
+        fail("deposition.n_discs", f"{dep.n_discs} discs cover {covered:.4g} m^2, more than the {geometry.RSA_LIMIT} "
+              f"of {where} that random placement can fill: about {capacity} of these sizes fit at most; "
+              f"lower n_discs or enlarge the container")
+    positions, placed = geometry.random_placement(region, radii, np.random.default_rng([cfg.seed, 3]))
+    if placed < len(radii):
+        fail("deposition.n_discs", f"{dep.n_discs} discs do not fit {where}: random placement found room for "
+              f"only {placed} of them (largest first), its capacity for these sizes; lower n_discs or "
+              f"enlarge the container")
+    return positions, diameters
 
 
 def steps_of(seconds: float, dt: float) -> int:
@@ -193,6 +227,12 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from, movie=None,
     if (out / "manifest.json").exists():  # before the kernels compile (RunWriter checks again)
         raise RunError(f"{out}: a run already exists here; write to another directory or replace it "
                        f"(tp.deposit(..., overwrite=True); taichi-pile run --overwrite)")
+    fill = None
+    if cfg.deposition.release == "fill":  # placed before anything is built: a refusal leaves nothing
+        if start_from is not None:
+            raise RunError("start_from: cannot be combined with deposition.release = 'fill' "
+                           "(the discs would be placed over the old pile)")
+        fill = fill_plan(cfg)
     if start_from is not None:
         if simulation is not None:
             raise RunError("simulation: cannot be given with start_from (the world holds the old pile)")
@@ -222,7 +262,7 @@ def _deposit(cfg, out: Path, progress: bool, simulation, start_from, movie=None,
         with RunWriter(out, manifest=manifest, background=background_frames(),
                        frame_hook=film.hook(recorder)) as writer:
             film.start()
-            _Deposition(cfg, sim, writer, progress).run()
+            _Deposition(cfg, sim, writer, progress, fill).run()
             film.simulated(writer.frame_count)
         return film.finish(_checked(Run(out)))
 
@@ -439,11 +479,15 @@ class _Deposition:
     STATE = ("released", "last_release", "blocked_since", "stopped_early", "settled", "disc_steps",
              "end_step", "wall_before", "profile", "relax_end", "relaxed", "settled_at")
 
-    def __init__(self, cfg: Config, sim, writer: RunWriter, progress: bool):
+    def __init__(self, cfg: Config, sim, writer: RunWriter, progress: bool, fill=None):
         self.cfg, self.sim, self.writer = cfg, sim, writer
         dep, dt = cfg.deposition, cfg.dt
         self.dep = dep
         self.diameters, self.offsets = release_plan(cfg)
+        self.fill = fill  # release = "fill": fill_plan(cfg), made when the run starts if not given
+        # a gate (silo, hopper) that opens: the run does not end before it has
+        opens = cfg.container.gate_opens_at()
+        self.gate_step = int(math.ceil(opens / dt)) if opens is not None and math.isfinite(opens) else 0
         self.snapshots = Periodic(steps_of(cfg.output.snapshot_every, dt))
         self.checks = Periodic(steps_of(dep.settle_check, dt))
         self.interval = steps_of(dep.interval, dt)
@@ -500,8 +544,10 @@ class _Deposition:
                     self._check_runaway(snap)
                     self.writer.add_frame(snap)
             if all_out:
-                self.end_step = step + self.final_cap if self.end_step is None else self.end_step
-                if self.checks.fires(step) and step > self.last_release and (self.settled or self._is_settled()):
+                if self.end_step is None:
+                    self.end_step = max(step, self.gate_step) + self.final_cap
+                after = step > self.last_release and step > self.gate_step
+                if self.checks.fires(step) and after and (self.settled or self._is_settled()):
                     self.settled = True
                     if self.dep.relax_tolerance is None or self._relaxed(step):
                         break
@@ -634,6 +680,8 @@ class _Deposition:
         return self.released < self.dep.n_discs and self.stopped_early is None
 
     def _release_due(self, step: int) -> bool:
+        if self.dep.release == "fill":
+            return self.released == 0
         if self.by_time:
             return self.blocked_since is not None or step >= self.released * self.interval
         # release = "settled": a blocked drop point is retried on the same test, never sooner
@@ -650,8 +698,14 @@ class _Deposition:
 
     # ---- events ----------------------------------------------------------------------------
     def _release(self) -> None:
-        """Release the next disc if the drop point is clear; else note since when it is blocked."""
+        """Release the next disc if the drop point is clear; else note since when it is blocked.
+        release = "fill": place them all, at rest, in one pass."""
         sim, k = self.sim, self.released
+        if self.dep.release == "fill":
+            positions, diameters = self.fill if self.fill is not None else fill_plan(self.cfg)
+            sim.add_discs(positions, diameters / 2)
+            self.released, self.last_release = len(diameters), sim.step_count
+            return
         x0, h0 = self.dep.drop_point
         r = self.diameters[k] / 2
         where = (x0 + self.offsets[k], h0)
