@@ -210,6 +210,12 @@ def test_too_many_discs_are_refused_in_one_line_naming_n_discs_and_the_capacity(
     assert not (tmp_path / "run").exists()
 
 
+def test_fill_onto_an_old_pile_is_refused_before_anything_is_read(tmp_path):
+    with pytest.raises(tp.RunError, match=r"^start_from: cannot be combined with deposition\.release = 'fill'"):
+        tp.deposit(_cfg(n_discs=10), out=tmp_path / "run", progress=False, start_from=tmp_path / "no_such_run")
+    assert not (tmp_path / "run").exists()
+
+
 # ---- a run --------------------------------------------------------------------------------------
 
 
@@ -264,3 +270,12 @@ def test_a_small_hopper_holds_its_discs_until_open_at_then_they_pile_on_the_floo
     height = float(np.max(final.position[:, 1] + final.radius))
     assert 3 * 0.0089 < height < bottom
     assert abs(np.average(final.position[:, 0], weights=final.mass)) < 0.02  # under the outlet at x = 0
+    # the movie frames the hopper and its pile, not the unused drop point 3 m up, and its speed
+    # scale is the fall from the hopper's top (0.35 m: 2.62 m/s), not from the drop point
+    from taichi_pile.viz.camera import View
+
+    view = View.for_snapshots(final, width=200, config=cfg, wall_frames=[first])
+    top = cfg.container.top()
+    assert top == pytest.approx(0.1 + 0.02 + 0.075 * math.sqrt(3) + 0.1, abs=TOL)
+    assert view.speed_max == pytest.approx(math.sqrt(2 * 9.81 * top), rel=1e-9)
+    assert top <= view.camera.y1 < 1.5 * top

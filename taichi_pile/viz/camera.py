@@ -425,7 +425,9 @@ class View:
                       reference: DrumFrame | None = None) -> "View":
         """The view of a run whose last state is `final`.
 
-        The camera frames the final pile, the drop point of `config` (if given), every disc
+        The camera frames the final pile, the drop point of `config` (if given; with
+        release = "fill" nothing is released there, and the fill region's top sets the speed
+        range instead of the drop height), every disc
         of the snapshots in `extra` and every wall present in final, extra or `wall_frames`.
         Without a config, speed_max is the largest speed seen in final and extra.
         reference: a DrumFrame to draw in (the snapshots are framed as seen in it; the drop
@@ -453,7 +455,10 @@ class View:
             dep = config.deposition
             x0, h0 = dep.drop_point
             r_cfg = dep.diameters.largest / 2
-            if reference is None:  # the release points: the drop point, or a line's or sieve's ends
+            fill = getattr(dep, "release", None) == "fill"
+            if fill:  # no release point: the discs start in the container's fill region, at most this high
+                h0 = float(config.container.fill_region(dep.drop_point)[:, 1].max())
+            if reference is None and not fill:  # the release points: the drop point, or a line's or sieve's ends
                 xs = [x for x, _ in dep.release_points()]
                 los.append((min(xs) - r_cfg - dep.jitter, 0.0))
                 his.append((max(xs) + r_cfg + dep.jitter, h0 + r_cfg))
