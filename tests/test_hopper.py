@@ -198,8 +198,8 @@ def test_too_many_discs_are_refused_in_one_line_naming_n_discs_and_the_capacity(
     cfg = tp.Config().replace(container=small, deposition={"n_discs": 17, "release": "fill",
                                                            "diameters": {"distribution": "mono", "value": 0.02}})
     t0 = time.perf_counter()
-    with pytest.raises(tp.ConfigError, match=r"^deposition\.n_discs: 17 discs do not fit the silo's fill "
-                                             r"region \(0\.01 m\^2\): random placement found room for only (\d+)") as err:
+    refused = r"^deposition\.n_discs: 17 discs do not fit the silo's fill region \(0\.01 m\^2\): random placement"
+    with pytest.raises(tp.ConfigError, match=refused) as err:
         fill_plan(cfg)
     assert time.perf_counter() - t0 < 5.0
     placed = int(str(err.value).split("only ")[1].split()[0])

@@ -52,11 +52,6 @@ class Container:
     wall spans the outlet until `open_at` (0.5 s; inf: closed for good; 0: no gate). The
     funnel is (width - orifice) tan(angle) / 2 high (0.39 m by default), the top of the side
     walls at bottom + channel + that + height. No lid.
-    The keys bottom, width, orifice, angle and open_at left unset take the hopper's defaults
-    for a hopper (in brackets above) and the ones given for the other kinds otherwise.
-    The fill region (`fill_region`, where deposition.release = "fill" places the discs): the
-    inside of a box or silo (above its floor, below its walls' top), of a hopper (above its
-    gate, below its side walls' top) and of a drum (its polygon).
     "incline": one segment of `length` (2.0 m) at `angle` (30 deg, counter-clockwise from +x:
     > 0 rises to the right; in (-90, 90)), centred at x, its lower end at height `bottom`; with
     `rough` = true (false), a bed of touching glued discs of diameter `rough_diameter` (0.03 m)
@@ -67,8 +62,16 @@ class Container:
     lie at radius cos(pi / segments) from the centre (the wall is never outside the circle
     and at most radius (1 - cos(pi / segments)) inside it: 9.5e-4 radius for 72 sides); that
     inner radius must exceed the largest disc radius, the discs are released inside the drum
-    (the drop point, the largest radius and the jitter within the inner radius), and with the
-    floor on the drum must not reach below y = 0.
+    (the drop point, the largest radius and the jitter within the inner radius, unless
+    deposition.release = "fill"), and with the floor on the drum must not reach below y = 0.
+
+    The keys bottom, width, orifice, angle and open_at left unset (None) take the hopper's
+    defaults for a hopper (HOPPER_DEFAULTS, in brackets above) and the ones in brackets for the
+    other kinds otherwise (KIND_DEFAULTS); `value(key)` gives the value in force. A run with a
+    gate that opens (silo, hopper) does not end before it has opened.
+    The fill region (`fill_region`, where deposition.release = "fill" places the discs): the
+    inside of a box or silo (above its floor, below its walls' top), of a hopper (above its
+    gate, below its side walls' top) and of a drum (its polygon).
     """
 
     kind: str = "none"
