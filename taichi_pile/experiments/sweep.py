@@ -40,6 +40,7 @@ import csv
 import io
 import itertools
 import json
+import logging
 import math
 import os
 import re
@@ -243,7 +244,11 @@ def _client(workers: int | None, scheduler: str | None):
     pp = os.environ.get("PYTHONPATH", "")
     if root not in pp.split(os.pathsep):
         os.environ["PYTHONPATH"] = root + (os.pathsep + pp if pp else "")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    # Dask's own log lines (a worker shut down at Ctrl-C, heartbeats) are not the user's business:
+    # errors only; taichi-pile's progress and one-line warnings say what happens
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    logging.getLogger("distributed").setLevel(logging.ERROR)
     return Client(cluster), cluster
 
 
