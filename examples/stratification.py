@@ -5,7 +5,8 @@ smooth (Makse's stratifying mixture), case B with the small discs rough and the 
 (Makse's segregating one). Same geometry, sizes, masses and flow rate in both.
 
     python examples/stratification.py --out /tmp/strat                  # both cases, ~8 min each
-    python examples/stratification.py --out /tmp/strat --line 0.06       # and both poured over 6 cm, ~4x the rate
+    python examples/stratification.py --out /tmp/strat --line 0.06       # and both poured over 6 cm
+    python examples/stratification.py --out /tmp/strat --line 0.06 --rolling 0.2 0.05   # docs/results.md
     python examples/stratification.py --out /tmp/strat_q --quick --docs /tmp/strat_q   # a check (~3 min)
 
 Setup (the defaults): large discs 0.04 m (0.2 kg), small 0.02 m (0.05 kg, the paper's mass:
@@ -14,12 +15,17 @@ mu_d 0.8, smooth = mu_s 0.2, mu_d 0.15, a rough-smooth contact the geometric mea
 every other contact constant the paper's (k_n = k_t = 1e5 N/m, e = 0.5, eps = 0.01 m/s), no
 rotation; floor and walls mu_s 0.5, mu_d 0.4. A box 0.6 m wide (x from 0 to 0.6 m, 15 large
 diameters), walls 1.6 m high; `--discs` (420) discs released at (0.05 m, 1.4 m), 1.25 large
-diameters from the left wall, jitter 2 mm, one every `--interval` s (0.02 s) at most: a disc
+diameters from the left wall, jitter 2 mm, one every 0.02 s at most: a disc
 released from rest blocks the drop point until it has fallen clear, so the rate is about
 12.5 discs/s (printed: the measured one); dt = 1e-5 s, at most 3 s of final settling.
-`--line W`: both cases once more, the discs released uniformly over
-a line W m wide whose left end is one large diameter from the wall (consecutive discs rarely
-block each other: up to 50 discs/s). `--quick`: 120 discs in a box 0.4 m wide, walls 1.0 m, drop height 0.8 m.
+`--interval T ...`: case A once more for each release interval T (s), a lower flow rate.
+`--line W`: both cases once more, the discs released uniformly over a line W m wide whose
+left end is one large diameter from the wall, for consecutive discs to block each other less
+(16 discs/s measured with W = 0.06 m, against 12.5 at the point). `--rolling R S`: case A once more
+with rotation, the elastic-plastic rolling law (eta_r 0.3) at mu_r = R for the rough species and
+S for the smooth one (floor and walls 0) and gamma_t = 40 N s/m (the paper's 2 sqrt(m k_t) is
+unstable for a rotating disc with several static contacts). `--quick`: 120 discs in a box
+0.4 m wide, walls 1.0 m, drop height 0.8 m.
 
 The layering is measured on the final pile (`measure`): the discs are painted on a 2 mm grid;
 the free surface is the line fitted through the highest disc tops of the columns (one large
@@ -64,11 +70,17 @@ COLOURS = {"large": "#d62728", "small": "#1f77b4"}
 
 
 def config(case: str, discs: int, interval: float, width: float, height: float, drop: float,
-           dt: float, line: float = 0.0) -> tp.Config:
+           dt: float, line: float = 0.0, rolling: tuple | None = None) -> tp.Config:
     """line > 0: the discs are released uniformly over a line this wide (m) whose left end is
     one large diameter from the wall, instead of at the point: consecutive discs rarely block
     each other, so the flow rate can reach 1 / interval."""
     large_mat, small_mat = (ROUGH, SMOOTH) if case == "A" else (SMOOTH, ROUGH)
+    extra, material = {}, {"mu_s": 0.5, "mu_d": 0.4}
+    if rolling:  # rotation with elastic-plastic rolling resistance: mu_r (rough, smooth)
+        rough, smooth = ({**ROUGH, "mu_r": rolling[0]}, {**SMOOTH, "mu_r": rolling[1]})
+        large_mat, small_mat = (rough, smooth) if case == "A" else (smooth, rough)
+        extra = {"rotation": True}
+        material.update(gamma_t=40.0, rolling="elastic-plastic", mu_r=0.0, eta_r=0.3)
     species = [
         {"name": "large", "material": large_mat, "diameters": {"distribution": "mono", "value": D_LARGE},
          "mass": M_LARGE, "colour": COLOURS["large"]},
@@ -76,8 +88,7 @@ def config(case: str, discs: int, interval: float, width: float, height: float, 
          "mass": M_SMALL, "colour": COLOURS["small"]},
     ]
     return tp.Config().replace(
-        seed=0, dt=dt, species=species,
-        material={"mu_s": 0.5, "mu_d": 0.4},
+        seed=0, dt=dt, species=species, material=material, **extra,
         container={"kind": "box", "width": width, "height": height, "x": width / 2},
         deposition={"n_discs": discs, "jitter": 0.002,
                     "drop_point": [D_LARGE + line / 2 if line else 1.25 * D_LARGE, drop],
@@ -309,6 +320,8 @@ def main() -> None:
                     help="more release intervals (s) for case A, the flow-rate dependence")
     ap.add_argument("--line", type=float, default=0.0,
                     help="also both cases poured over a line this wide (m), at up to 1/0.02 s = 50 discs/s")
+    ap.add_argument("--rolling", type=float, nargs=2, metavar=("MU_R_ROUGH", "MU_R_SMOOTH"),
+                    help="also case A with rotation and elastic-plastic rolling resistance (gamma_t 40 N s/m)")
     ap.add_argument("--quick", action="store_true", help="120 discs in a 0.4 m box: a check")
     ap.add_argument("--no-movie", action="store_true")
     a = ap.parse_args()
@@ -317,10 +330,14 @@ def main() -> None:
     cases = [("A", base_interval, 0.0, "point"), ("B", base_interval, 0.0, "point")]
     cases += [(c, base_interval, a.line, "line") for c in "AB" if a.line]
     cases += [("A", iv, 0.0, f"point_{iv:g}s") for iv in a.interval]
+    rolls = {}
+    if a.rolling:
+        cases += [("A", base_interval, 0.0, "rolling")]
+        rolls["rolling"] = tuple(a.rolling)
     runs, results = {}, {}
     for case, interval, line, label in cases:
         name = f"{case}_{label}"
-        cfg = config(case, discs, interval, width, height, drop, dt, line)
+        cfg = config(case, discs, interval, width, height, drop, dt, line, rolls.get(label))
         run, wall = run_or_load(cfg, a.out / name)
         runs[name] = run
         r = measure(run.final, cfg, width)
