@@ -68,7 +68,7 @@ def main() -> None:
     print(f"# {platform.processor() or platform.machine()}, taichi-pile {tp.__version__}, mode {args.mode}")
     print("| N | 1 species (disc-steps/s) | 2 species | 2 / 1 |")
     print("|---|---|---|---|")
-    for n in (int(s) for s in args.sizes.split(",")):
+    for n in (int(s) for s in args.sizes.split(",") if s.strip()):  # --sizes "": the paper run alone
         one, two = [], []
         for _ in range(args.rounds):  # in turn, so that a busy stretch of the machine hits both
             one.append(bed_rate(n, args.mode, 1, STEPS.get(n, 300)))
