@@ -200,7 +200,7 @@ class Simulation:
     def add_wall(self, a, b, material=None, velocity=(0.0, 0.0), centre=(0.0, 0.0), omega: float = 0.0,
                  remove_at: float = math.inf, key: str = "wall") -> int:
         """Add a wall segment from a to b (m) and return its index w (its contacts' partner key
-        is -2 - w). material: a tp.Material (default the discs' material); the wall moves
+        is -2 - w). material: a taichi_pile.config.Material (default the discs' material); the wall moves
         rigidly from now on, translating at `velocity` (m/s) and turning at `omega` (rad/s,
         counter-clockwise) about `centre` (which moves with it); it is gone from t = remove_at
         (s) on. engine/walls.py states the motion exactly."""
@@ -219,7 +219,7 @@ class Simulation:
     def _material_index(self, material, key: str) -> int:
         mat = self.cfg.material if material is None else material
         if not hasattr(mat, "k_n") or not hasattr(mat, "validate"):
-            raise ValueError(f"{key}.material: must be a tp.Material, got {material!r}")
+            raise ValueError(f"{key}.material: must be a taichi_pile.config.Material, got {material!r}")
         mat.validate(f"{key}.material")
         if mat.normal == "hertz" and not self.materials.hertz:
             raise ValueError(f"{key}.material: a Hertzian wall in a world compiled for Hookean contacts "
