@@ -234,8 +234,9 @@ def test_colour_by_species_paints_each_species_its_colour(mixed_run):
     view = View.for_snapshots(mixed_run.final, config=mixed_run.config)
     fills = disc_colours(mixed_run.final, "species", view)
     assert fills[0].tolist() == [255.0, 0.0, 0.0] and fills[1].tolist() == [0.0, 0.0, 255.0]
-    image = tp.render(mixed_run.final, colour_by="species")
-    assert image.shape[2] == 3
+    image = tp.render(mixed_run, colour_by="species")  # a run: its configuration's colours
+    assert np.all(image == [255, 0, 0], axis=2).sum() > 100
+    assert np.all(image == [0, 0, 255], axis=2).sum() > 100
 
 
 def test_exports_carry_the_species(mixed_run, tmp_path):

@@ -8,6 +8,8 @@ bar and colour bar are drawn over the result (overlays.py). See docs/rendering.m
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..engine.runtime import ensure_init
@@ -138,6 +140,7 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     colour_by="displacement" shows how far each disc moved since the frame before the final
     state (the report's still of a whole run's slides: viz/report.py, write_landed_still).
     """
+    run = None
     if not isinstance(snapshot, Snapshot) and hasattr(snapshot, "final"):  # a Run
         run, snapshot = snapshot, snapshot.final
         frames = run.snapshots
@@ -150,6 +153,8 @@ def render(snapshot: Snapshot, width: int = 1280, height: int | None = None, col
     ensure_init()  # no arch: a picture must not fix the arch of the process
     if view is None:
         view = View.for_snapshots(snapshot, width, height, show_rotation=show_rotation)
+        if run is not None:  # a run knows its species' colours (colour_by="species")
+            view = dataclasses.replace(view, species_colours=run.config.species_colours)
     if view.reference is not None:
         snapshot = view.reference.apply(snapshot)
         previous = None if previous is None else view.reference.apply(previous)
