@@ -608,8 +608,8 @@ class _Deposition:
             self.overlap_warned = True
             warnings.warn(f"a contact overlapped by {100 * ratio:.0f} % of the smaller radius at t = "
                           f"{self.sim.time:.4f} s, over {100 * OVERLAP_WARN:.0f} % (the paper run peaks at 48 %; "
-                          f"the run stops above {100 * MAX_OVERLAP_RATIO:.0f} %): the linear spring is far from "
-                          f"small overlaps there; raise material.k_n or lower the drop height",
+                          f"the run stops above {100 * MAX_OVERLAP_RATIO:.0f} %): the contact law is far from "
+                          f"small overlaps there; raise {self._stiffness_key()} or lower the drop height",
                           RuntimeWarning, stacklevel=2)
         if not ratio > MAX_OVERLAP_RATIO:
             return
@@ -633,7 +633,11 @@ class _Deposition:
             f"a contact has overlapped by "
             f"{100 * ratio:.0f} % of the smaller radius, over the {100 * MAX_OVERLAP_RATIO:.0f} % "
             f"allowed (the paper run peaks at 48 %){where}: discs tunnelled through each other or "
-            f"the world exploded; lower dt or raise material.k_n")
+            f"the world exploded; lower dt or raise {self._stiffness_key()}")
+
+    def _stiffness_key(self) -> str:
+        """The key that stiffens the discs' contacts: k_n, or a Hertzian material's Young's modulus."""
+        return "material.youngs_modulus" if self.cfg.material.normal == "hertz" else "material.k_n"
 
     def _check_runaway(self, snap) -> None:
         """Stop the run when a disc is outside the closed container that holds it, or moves
