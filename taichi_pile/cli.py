@@ -100,8 +100,9 @@ def cmd_run(args) -> int:
 
 def _start(tp, cfg, out: Path, args) -> int:
     d = cfg.deposition
-    print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
-          f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
+    if not args.quiet:
+        print(f"taichi-pile: {d.n_discs} discs, dt = {cfg.dt:g} s, release {d.release}"
+              f"{f' every {d.interval:g} s' if d.release == 'interval' else ''}, writing {out}", file=sys.stderr)
     with _deposition():
         run = tp.deposit(cfg, out=out, progress=not args.quiet, start_from=args.start_from,
                          movie=_run_movie(cfg, out, args), show=args.show)
@@ -136,7 +137,8 @@ def cmd_resume(args) -> int:
 
     if args.config or args.set or args.out or args.overwrite:
         return _error("--resume RUN_DIR: takes no CONFIG, --set, --out or --overwrite (the run keeps its own)")
-    print(f"taichi-pile: resuming {args.resume} from its checkpoint", file=sys.stderr)
+    if not args.quiet:
+        print(f"taichi-pile: resuming {args.resume} from its checkpoint", file=sys.stderr)
     with _deposition():
         cfg = tp.load_run(args.resume, allow_incomplete=True).config
         run = tp.deposit(None, out=args.resume, progress=not args.quiet, resume=True,
@@ -342,7 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override dotted keys, e.g. --set material.mu_s=0.8 deposition.n_discs=100")
     r.add_argument("--overwrite", action="store_true", help="replace an existing run directory at --out")
     r.add_argument("--no-movie", action="store_true", help="do not write the movie")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--quiet", action="store_true", help="no start line and no progress bar (warnings, errors "
+                   "and the summary still print)")
     r.add_argument("--show", action="store_true",
                    help="a window that shows the run as it steps (play, pause, step, scrub, click a disc); "
                         "the command ends when the run is done and the window is closed")

@@ -115,6 +115,7 @@ def test_a_run_never_replaces_an_older_movie(tiny_run, capsys, monkeypatch):
     monkeypatch.chdir(work)
     first = (work / "movies/tiny.mp4").read_bytes()
     assert main(["run", "tiny.toml", "--out", "other/tiny", "--quiet"]) == 0  # the same run name
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert "movie:         movies/tiny-2.mp4" in out
+    assert "writing" not in err and "deposition [" not in err  # --quiet: no start line, no bar
     assert (work / "movies/tiny.mp4").read_bytes() == first and (work / "movies/tiny-2.mp4").stat().st_size > 0
