@@ -54,6 +54,16 @@ def test_a_pairs_table_overrides_the_mixing_rule():
     assert cfg.pair_material(0, 0).mu_s == 0.8  # the species' own contacts unchanged
 
 
+def test_a_pairs_table_decides_a_choice_the_species_differ_in():
+    """Species of two tangential laws have no mixed law; a [[pairs]] table naming it decides."""
+    a, b = {"tangential": "coulomb-spring"}, {"tangential": "stick-slip"}
+    cfg = two_species(a=a, b=b, pairs=[{"species": ["a", "b"], "material": {"tangential": "stick-slip"}}])
+    assert cfg.pair_material(0, 1).tangential == "stick-slip"
+    assert cfg.pair_material(0, 0).tangential == "coulomb-spring"
+    with pytest.raises(ConfigError, match=r"^species a and b.material.tangential: "):
+        two_species(a=a, b=b)
+
+
 def test_hertz_mixing_gives_the_series_modulus():
     """E = 1e7 and 4e7 Pa, nu = 0.3: E* = 1 / (0.91 / 1e7 + 0.91 / 4e7) = 8.7912e6 Pa, and
     with equal ratios G* is the series rule's too: 1 / (2 (2 - nu)(1 + nu) (1/E_a + 1/E_b))."""

@@ -104,7 +104,7 @@ class Config:
             if not isinstance(pair, Pair):
                 fail(f"pairs[{k}]", f"must be a table of keys, got {pair!r}")
             pair.validate(f"pairs[{k}]", names)
-        check_pair_table(self.species, self.pairs)
+        check_pair_table(self.pairs)
         self.deposition.check_species(names)
         for a in range(self.n_species):  # every pair's material exists and is valid
             for b in range(a, self.n_species):
@@ -132,20 +132,25 @@ class Config:
     def pair_material(self, a: int, b: int) -> Material:
         """The material of a contact of species a with species b: its [[pairs]] table's keys,
         the rest mixed from the two species' materials (config/species.py)."""
-        if a == b and not self.pairs:
-            return self.species_material(a)
-        names = self.species_names
-        mixed = mixed_material(self.species_material(a), self.species_material(b), self._pair_key(a, b))
-        for pair in self.pairs:
-            if sorted(pair.species) == sorted((names[a], names[b])):
-                return pair.material.resolve(mixed)
-        return mixed
+        k, pair = self._pair_table(a, b)
+        given = None if pair is None else pair.material
+        mixed = mixed_material(self.species_material(a), self.species_material(b), self._pair_key(a, b), given)
+        return mixed if given is None else given.resolve(mixed)
 
-    def _pair_key(self, a: int, b: int) -> str:
+    def _pair_table(self, a: int, b: int) -> tuple[int | None, Pair | None]:
+        """(index, table) of the [[pairs]] table of species a and b, or (None, None)."""
         names = self.species_names
         for k, pair in enumerate(self.pairs):
             if sorted(pair.species) == sorted((names[a], names[b])):
-                return f"pairs[{k}]"
+                return k, pair
+        return None, None
+
+    def _pair_key(self, a: int, b: int) -> str:
+        """The key an error about the pair (a, b) names."""
+        k, _ = self._pair_table(a, b)
+        if k is not None:
+            return f"pairs[{k}]"
+        names = self.species_names
         return f"species[{a}]" if a == b else f"species {names[a]} and {names[b]}"
 
     @property

@@ -95,18 +95,20 @@ class Pair:
             fail(f"{prefix}.material", f"must be a table of keys, got {self.material!r}")
 
 
-def mixed_material(a: Material, b: Material, key: str) -> Material:
+def mixed_material(a: Material, b: Material, key: str, given: FloorMaterial | None = None) -> Material:
     """The material of the contact of a disc of material a with one of material b when no
     [[pairs]] table gives it: stiffnesses in series (HARMONIC), restitution and friction as
     geometric means (GEOMETRIC), gamma_t "paper" if both are (else the geometric mean of two
     numbers), a Hertzian pair's Young's modulus such that E* = 1 / ((1 - nu_a^2) / E_a +
     (1 - nu_b^2) / E_b) with the mean Poisson's ratio (exact for equal ratios: then G* is
     the series rule's too). Equal materials give themselves. The choices of law (CHOICES)
-    must agree: a ConfigError naming `key` says which."""
+    must agree unless `given` (the pair's [[pairs]] keys, which the caller sets on the result)
+    names them: a ConfigError naming `key` says which."""
     if a == b:
         return a
+    named = set() if given is None else {f.name for f in dataclasses.fields(given) if getattr(given, f.name) is not None}
     for name in CHOICES:
-        if getattr(a, name) != getattr(b, name):
+        if name not in named and getattr(a, name) != getattr(b, name):
             fail(f"{key}.material.{name}", f"the two species differ ({getattr(a, name)!r} and {getattr(b, name)!r}) "
                  f"and a choice of law has no mixing rule: give it in a [[pairs]] table")
     values = {}
@@ -115,12 +117,13 @@ def mixed_material(a: Material, b: Material, key: str) -> Material:
         values[name] = 2.0 * x * y / (x + y)
     for name in GEOMETRIC:
         values[name] = math.sqrt(getattr(a, name) * getattr(b, name))
-    if (a.gamma_t == "paper") != (b.gamma_t == "paper"):
-        fail(f"{key}.material.gamma_t", f"the two species differ ({a.gamma_t!r} and {b.gamma_t!r}): give the "
-             "pair's gamma_t in a [[pairs]] table")
-    if a.gamma_t != "paper":
-        values["gamma_t"] = math.sqrt(float(a.gamma_t) * float(b.gamma_t))
-    if a.normal == "hertz":
+    if "gamma_t" not in named:
+        if (a.gamma_t == "paper") != (b.gamma_t == "paper"):
+            fail(f"{key}.material.gamma_t", f"the two species differ ({a.gamma_t!r} and {b.gamma_t!r}): give "
+                 "the pair's gamma_t in a [[pairs]] table")
+        if a.gamma_t != "paper":
+            values["gamma_t"] = math.sqrt(float(a.gamma_t) * float(b.gamma_t))
+    if a.normal == "hertz" and b.normal == "hertz":
         nu = 0.5 * (a.poisson_ratio + b.poisson_ratio)
         e_star = 1.0 / ((1 - a.poisson_ratio**2) / a.youngs_modulus + (1 - b.poisson_ratio**2) / b.youngs_modulus)
         values["poisson_ratio"] = nu
@@ -128,7 +131,7 @@ def mixed_material(a: Material, b: Material, key: str) -> Material:
     return dataclasses.replace(a, **values)
 
 
-def check_pair_table(species: tuple[Species, ...], pairs: tuple[Pair, ...]) -> None:
+def check_pair_table(pairs: tuple[Pair, ...]) -> None:
     """No pair of species is given twice."""
     seen = {}
     for k, pair in enumerate(pairs):

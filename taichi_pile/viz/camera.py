@@ -457,7 +457,7 @@ class View:
             dep = config.deposition
             x0, h0 = dep.drop_point
             r_cfg = dep.diameters.largest / 2
-            fill = getattr(dep, "release", None) == "fill"
+            fill = dep.release == "fill"
             if fill:  # no release point: the discs start in the container's fill region, at most this high
                 h0 = float(config.container.fill_region(dep.drop_point)[:, 1].max())
             if reference is None and not fill:  # the release points: the drop point, or a line's or sieve's ends
